@@ -10,6 +10,8 @@ Examples::
 Precedence: built-in defaults < ``--config`` TOML < command-line flags. The TOML file has the
 run keys at top level (task, algo, total_steps, seed, device, eval_every, …) and the
 algorithm's hyper-parameters in a table named after it (``[sac]``, ``["ppo-improved"]`` …);
+an optional ``[task_options]`` table holds TaskConfig fields for the task (``reward = {clearance =
+-100.0}``, ``unknown_obstacles = [1, 3]`` …), checked when the environment is built;
 ``--help-config`` lists every key with its default and meaning. Unknown keys, wrong types
 and out-of-range values stop the run before it starts, naming the key.
 
@@ -136,12 +138,15 @@ def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, obje
     where = str(config) if config else "config"
     run_values = {k: v for k, v in file.items() if not isinstance(v, dict)}
     tables = {k: v for k, v in file.items() if isinstance(v, dict)}
+    if "task_options" in tables:
+        run_values["task_options"] = tables.pop("task_options")
     run_values.update(overrides)
     run = config_from_dict(RunConfig, run_values, where)
     unknown = sorted(set(tables) - set(ALGOS))
     if unknown:
         raise ConfigError(
-            f"{where}: unknown table(s) {unknown}; algorithm tables are {list(ALGOS)}"
+            f"{where}: unknown table(s) {unknown}; tables are [task_options] and the algorithms' "
+            f"{list(ALGOS)}"
         )
     other = sorted(set(tables) - {run.algo})
     if other:

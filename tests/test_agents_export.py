@@ -74,3 +74,37 @@ def test_the_evaluation_measures_the_closest_approach_to_cylinders():
     # the unknown obstacle is 250 m off; in this seeded episode nothing else is nearer
     assert _clearance_m(env, cylinders) == pytest.approx(250.0, abs=1e-6)
     assert _clearance_m(env, cylinders[:0]) == float("inf")
+
+
+def test_every_evaluation_keeps_a_snapshot_and_export_ships_the_chosen_one(tmp_path):
+    run = RunConfig(
+        task="gym:Pendulum-v1",
+        total_steps=300,
+        eval_every=100,
+        eval_episodes=1,
+        progress=False,
+        device="cpu",
+        torch_threads=1,
+        seed=2,
+    )
+    sac = SACConfig(learning_starts=50, batch_size=16, actor_hidden=(8,), critic_hidden=(8,))
+    trainer = Trainer(run, sac, tmp_path / "run", command="python -m smasv_mj.train ...")
+    assert trainer.train() == 0
+    snaps = sorted((tmp_path / "run" / "snapshots").glob("policy_*.pt"))
+    assert [p.name for p in snaps] == [f"policy_{s:09d}.pt" for s in (100, 200, 300)]
+    first = torch.load(snaps[0], weights_only=True)
+    assert (
+        first["counters"]["global_step"] == 100
+        and "eval/success_rate" in (first["in_training_eval"])
+    )
+    obs = np.array([0.3, -0.2, 0.1], np.float32)
+    # The step-100 actor differs from the final one, and export ships exactly it.
+    assert not np.array_equal(load_policy(snaps[0])(obs), trainer.agent.act(obs))
+    out = tmp_path / "shipped.pt"
+    args = [str(tmp_path / "run"), "--out", str(out), "--episodes", "1", "--snapshot", "100"]
+    assert export_main(args) == 0
+    np.testing.assert_array_equal(load_policy(out)(obs), load_policy(snaps[0])(obs))
+    card = out.with_suffix(".md").read_text()
+    assert "trained for 100 environment steps" in card and "--snapshot 100" in card
+    with pytest.raises(SystemExit):
+        export_main([str(tmp_path / "run"), "--out", str(out), "--snapshot", "150"])

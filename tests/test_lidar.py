@@ -178,3 +178,22 @@ def test_one_sensor_pass_per_control_step_reads_what_mj_forward_reads():
     assert np.array_equal(once, full)
     assert np.sum(full < CUTOFF) >= 2  # grazing hits that depend on the new position
     assert not np.array_equal(stale, full)  # without the pass the readings are old
+
+
+@pytest.mark.parametrize("k", [0, 3, 6, 10, 12, 17])
+def test_beam_hull_extent_is_where_a_cylinder_on_that_beam_touches_the_hull(k):
+    """Range minus ``beam_hull_extent_m`` is the hull's gap along the beam: a thin post
+    (0.2 m radius, so its nearest point to the hull is on the beam) is clear of the collision
+    box 1 m beyond it and in contact 1 m inside it."""
+    from smasv_mj.scene.hull import beam_hull_extent_m
+
+    extent = beam_hull_extent_m()
+    assert extent[0] == pytest.approx(58.0) and extent[6] == pytest.approx(9.0)
+    psi, r = deg_to_rad(30.0), 0.2
+    for margin, touching in ((1.0, False), (-1.0, True)):
+        d = r + extent[k] + margin
+        dx, dy = _beam_dir(psi, k)
+        obstacle = Cylinder("ob01", d * dx, d * dy, r)
+        ph = _physics(_chart(), [ShipSpec("own", 0.0, 0.0, psi)], [obstacle])
+        assert ph.lidar_ranges("own")[k] - extent[k] == pytest.approx(margin, abs=0.05)
+        assert (ph.data.ncon > 0) == touching, (k, margin)

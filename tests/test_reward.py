@@ -57,3 +57,21 @@ def test_bad_weights_raise():
         rw.RewardWeights(lambda_g=float("nan"))
     with pytest.raises(ValueError, match="safe_distance_m"):
         rw.RewardWeights(safe_distance_m=nm_to_m(4.0))
+
+
+def test_clearance_term_is_off_in_the_papers_weights_and_grows_as_the_gap_closes():
+    assert rw.clearance_term(W, 0.0) == 0.0  # the paper's reward has no such term
+    w = rw.RewardWeights(clearance=-100.0, clearance_distance_m=400.0)
+    assert rw.clearance_term(w, 0.0) == pytest.approx(-100.0)
+    assert rw.clearance_term(w, 200.0) == pytest.approx(-25.0)
+    assert rw.clearance_term(w, 400.0) == 0.0 and rw.clearance_term(w, 5000.0) == 0.0
+    assert rw.clearance_term(w, -3.0) == pytest.approx(-100.0)  # touching reads zero gap
+    values = [rw.clearance_term(w, g) for g in (0.0, 50.0, 100.0, 300.0, 399.0)]
+    assert values == sorted(values) and len(set(values)) == len(values)
+
+
+def test_clearance_weights_are_checked():
+    with pytest.raises(ValueError, match="clearance must be <= 0"):
+        rw.RewardWeights(clearance=5.0)
+    with pytest.raises(ValueError, match="clearance_distance_m"):
+        rw.RewardWeights(clearance=-1.0, clearance_distance_m=0.0)

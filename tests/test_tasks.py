@@ -8,6 +8,7 @@ gymnasium's env checker passes; a NaN action is refused with a clear error.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 import pytest
@@ -198,3 +199,36 @@ def test_every_episode_gets_its_unknown_obstacles_clear_of_start_and_goal(task_n
             assert np.hypot(x - goal[0], y - goal[1]) >= s1 + r
     assert min(counts) >= lo and max(counts) <= hi, counts
     assert len(set(counts)) > 1  # the count itself is random
+
+
+def test_proximity_observation_and_clearance_term_read_the_hull_gap():
+    """The ``proximity`` channel is exp(-gap / L) per beam, gap = range less the hull's extent
+    along the beam; the clearance term (ours, opt-in) reads the smallest gap."""
+    from smasv_mj.scene.hull import beam_hull_extent_m
+    from smasv_mj.tasks import reward as rw
+
+    weights = {"clearance": -100.0, "clearance_distance_m": 463.0}
+    env = smasv_mj.load("env_train_fixed", seed=1, unknown_obstacles=(1, 1), reward=weights)
+    env.reset()
+    ((ox, oy, r),) = env.task.unknown_obstacles
+    physics = env.physics
+    ahead = r + 300.0  # the hull's bow 300 - 58 = 242 m from the cylinder, heading at it
+    physics.set_ship_state("own", ox, oy - ahead, 0.0, physics.speed("own"))
+    physics.forward()
+    obs = env.task.get_observation(physics)
+    extent = beam_hull_extent_m()
+    assert obs["proximity"][0] == pytest.approx(math.exp(-(300.0 - 58.0) / 116.0), abs=0.02)
+    assert obs["proximity"][12] < 1e-20  # nothing astern within the radar radius
+    ts = env.step(np.zeros(1))
+    gap = float(np.min(physics.lidar_ranges("own") - extent))
+    assert 200.0 < gap < 300.0 - 58.0
+    w = env.task.config.reward
+    assert env.task.reward_terms["clearance"] == pytest.approx(rw.clearance_term(w, gap))
+    assert env.task.reward_terms["clearance"] < -10.0
+    assert ts.reward == pytest.approx(sum(env.task.reward_terms.values()))
+    # The paper's weights leave the term at zero.
+    plain = smasv_mj.load("env_train_fixed", seed=1, unknown_obstacles=(1, 1))
+    plain.reset()
+    plain.physics.set_ship_state("own", ox, oy - ahead, 0.0, plain.physics.speed("own"))
+    plain.step(np.zeros(1))
+    assert plain.task.reward_terms["clearance"] == 0.0

@@ -294,3 +294,40 @@ def test_every_shipped_training_config_validates():
         assert isinstance(algo_cfg, ALGOS[run.algo][1])
         seen.add(run.algo)
     assert seen == set(ALGOS)
+
+
+def test_task_options_table_reaches_the_environment_and_round_trips(tmp_path):
+    from smasv_mj.agents.runner import Trainer, config_toml
+    from smasv_mj.train import build_configs
+
+    path = tmp_path / "c.toml"
+    path.write_text(
+        'task = "env_train"\nalgo = "sac"\n[task_options]\nunknown_obstacles = [2, 2]\n'
+        "reward = {clearance = -50.0, clearance_distance_m = 300.0}\n[sac]\n" + NETS
+    )
+    run, algo_cfg = build_configs(path, {"progress": False, "device": "cpu"})
+    trainer = Trainer(run, algo_cfg, tmp_path / "run")
+    config = trainer.env.unwrapped.dm_env.task.config
+    assert config.reward.clearance == -50.0 and config.reward.clearance_distance_m == 300.0
+    assert tuple(config.unknown_obstacles) == (2, 2)
+    again = tmp_path / "again.toml"
+    again.write_text(config_toml(run, algo_cfg))
+    assert build_configs(again, {})[0].task_options == run.task_options
+
+
+@pytest.mark.parametrize(
+    "task, options, message",
+    [
+        ("env_train", "rudder_gain = 3\n", "unknown task option"),
+        ("env_train", "reward = {clearance = 5.0}\n", "clearance must be <= 0"),
+        ("gym:Pendulum-v1", "unknown_obstacles = [1, 1]\n", "are for smasv_mj tasks"),
+    ],
+)
+def test_bad_task_options_exit_2_naming_them(task, options, message, tmp_path, capsys):
+    from smasv_mj.train import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text(f'task = "{task}"\nalgo = "sac"\n[task_options]\n{options}')
+    assert main(["--config", str(path), "--run-dir", str(tmp_path / "run")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()

@@ -7,15 +7,18 @@ import gymnasium as gym
 import numpy as np
 
 
-def make_env(task: str, seed: int) -> gym.Env:
+def make_env(task: str, seed: int, **task_options) -> gym.Env:
     """A gymnasium env with a flat float32 Box observation and a Box action space.
 
     ``task`` is a task name of ``smasv_mj.ALL_TASKS`` (built by ``smasv_mj.tasks.gym.make``)
     or ``gym:<gymnasium id>``. ``seed`` seeds the action space; episodes are seeded by the
     caller's ``reset(seed=...)``. Agents act in [-1, 1]: a gymnasium env whose action box is
     another range is wrapped with ``RescaleAction`` so that −1/1 map to its bounds.
+    ``task_options`` are TaskConfig fields for ``smasv_mj.load`` (our tasks only).
     """
     if task.startswith("gym:"):
+        if task_options:
+            raise ValueError(f"{task}: task options {sorted(task_options)} are for smasv_mj tasks")
         env = gym.make(task[4:])
     else:
         try:
@@ -25,7 +28,7 @@ def make_env(task: str, seed: int) -> gym.Env:
                 f"task {task!r} needs smasv_mj.tasks.gym (the dm_control task suite), which "
                 f"could not be imported ({exc}); use gym:<id> for a gymnasium environment"
             ) from exc
-        env = task_gym.make(task, seed=seed)
+        env = task_gym.make(task, seed=seed, **task_options)
     if not isinstance(env.observation_space, gym.spaces.Box) or (
         len(env.observation_space.shape) != 1
     ):

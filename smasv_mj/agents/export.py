@@ -60,10 +60,13 @@ def _clearance_m(env, cylinders: np.ndarray) -> float:
     return float(np.min(np.hypot(cylinders[:, 0] - x, cylinders[:, 1] - y) - cylinders[:, 2]))
 
 
-def evaluate_policy(policy: Policy, task: str, episodes: int, seed: int) -> dict[str, float]:
+def evaluate_policy(
+    policy: Policy, task: str, episodes: int, seed: int, task_options: dict | None = None
+) -> dict[str, float]:
     """Deterministic episodes of ``policy``: success, collision and, on our tasks, how close
-    the ship came to a cylinder (hull centre to its edge) against the safe distance S1."""
-    env = make_env(task, seed=seed)
+    the ship came to a cylinder (hull centre to its edge) against the safe distance S1.
+    ``task_options`` are the run's (its reward weights change the return, not the outcome)."""
+    env = make_env(task, seed=seed, **(task_options or {}))
     returns, lengths, success, collision, clearance = [], [], [], [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=episode_seed(seed, i, stream=EXPORT_STREAM))
@@ -134,6 +137,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--threshold", type=float, default=0.95, help="success rate to report")
     p.add_argument(
+        "--snapshot",
+        type=int,
+        metavar="STEP",
+        help="ship the run's actor as evaluated in training at STEP (snapshots/), not its last",
+    )
+    p.add_argument(
         "--note",
         action="append",
         default=[],
@@ -150,17 +159,28 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--torch-threads must be >= 1")
     torch.set_num_threads(args.torch_threads)
     ckpt = load_checkpoint(args.run_dir)
-    meta = policy_meta_from_checkpoint(ckpt)
+    if args.snapshot is None:
+        meta = policy_meta_from_checkpoint(ckpt)
+        counters = ckpt["counters"]
+    else:
+        path = args.run_dir / "snapshots" / f"policy_{args.snapshot:09d}.pt"
+        if not path.exists():
+            taken = sorted(int(f.stem.split("_")[1]) for f in path.parent.glob("policy_*.pt"))
+            p.error(f"no snapshot at step {args.snapshot} in {path.parent}; steps: {taken}")
+        meta = torch.load(path, map_location="cpu", weights_only=True)
+        counters = meta.pop("counters")
+        meta.pop("in_training_eval", None)
     run = ckpt["run_config"]
+    task_options = run.get("task_options") or {}
     t0 = time.perf_counter()
-    stats = evaluate_policy(Policy(meta), run["task"], args.episodes, run["seed"])
+    stats = evaluate_policy(Policy(meta), run["task"], args.episodes, run["seed"], task_options)
     eval_s = time.perf_counter() - t0
     reached = first_eval_reaching(args.run_dir, args.threshold)
     commands = (args.run_dir / "command.txt").read_text().strip().splitlines()
     meta["evaluation"] = stats
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(meta, args.out)
-    c = ckpt["counters"]
+    c = counters
     card = [
         f"# Model card: `{args.out.name}`",
         "",
@@ -174,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         f"action: {meta['act_dim']} in [-1, 1]",
         f"- configuration: `{args.run_dir / 'config.toml'}` of the run; "
         f"{ckpt['algo']} settings {dict(ckpt['algo_config'])}",
+        f"- task options: {task_options}"
+        if task_options
+        else "- task options: none (the paper's reward)",
         "",
         f"## Evaluation: {stats['episodes']} deterministic episodes ({eval_s:.0f} s)",
         "",
@@ -199,7 +222,8 @@ def main(argv: list[str] | None = None) -> int:
         + (f"step {reached[0]}, after {reached[1]} training episodes" if reached else "none"),
         "",
         f"Reproduce the evaluation: `python -m smasv_mj.agents.export {args.run_dir} "
-        f"--episodes {args.episodes}`",
+        f"--episodes {args.episodes}"
+        + (f" --snapshot {args.snapshot}`" if args.snapshot is not None else "`"),
     ]
     if args.note:
         card += ["", "## Notes", "", *[f"- {line}" for line in args.note]]

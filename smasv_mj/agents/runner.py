@@ -5,6 +5,7 @@ A run folder holds:
 - ``checkpoint.pt``: everything needed to continue (agent networks and optimisers, replay
   memory or PPO rollout, counters, episode statistics, every RNG state), written atomically;
 - ``policy.pt``: the actor alone, for ``load_policy``;
+- ``snapshots/policy_<step>.pt``: the actor at every evaluation, with its counters and result;
 - ``config.toml``: the resolved configuration (feed it back with ``--config``);
 - ``command.txt``: every command line that ran in this folder, with its time;
 - ``episodes.csv`` / ``eval.csv``: one row per training episode / evaluation;
@@ -64,6 +65,13 @@ class RunConfig:
         0, "torch intra-op threads (0: torch's default, at most 4: wider gains nothing at 256)"
     )
     progress: bool = field(True, "show a tqdm progress bar")
+    task_options: dict = dataclasses.field(
+        default_factory=dict,
+        metadata={
+            "help": "the [task_options] table: TaskConfig fields for smasv_mj.load "
+            "(reward = {...}, unknown_obstacles = [1, 3], ...)"
+        },
+    )
 
     def validate(self) -> None:
         from smasv_mj.agents import ALGOS
@@ -99,12 +107,19 @@ def _toml_value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, (tuple, list)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(v)
 
 
 def config_toml(run: RunConfig, algo_cfg) -> str:
     lines = ["# resolved configuration of this run (python -m smasv_mj.train --config FILE)"]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in dataclasses.asdict(run).items()]
+    values = dataclasses.asdict(run)
+    task_options = values.pop("task_options")
+    lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+    if task_options:
+        lines += ["", "[task_options]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in task_options.items()]
     lines += ["", f'["{run.algo}"]' if "-" in run.algo else f"[{run.algo}]"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in dataclasses.asdict(algo_cfg).items()]
     return "\n".join(lines) + "\n"
@@ -154,7 +169,12 @@ class Trainer:
         # contention on a shared machine (STACK-NOTES: 2 busy threads can collapse).
         torch.set_num_threads(run.torch_threads or min(torch.get_num_threads(), 4))
         agent_cls, _ = ALGOS[run.algo]
-        self.env = make_env(run.task, seed=run.seed)
+        try:
+            self.env = make_env(run.task, seed=run.seed, **run.task_options)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(
+                f"task {run.task!r} with task_options {run.task_options}: {exc}"
+            ) from None
         self.eval_env = None
         self.obs_dim = int(self.env.observation_space.shape[0])
         self.act_dim = int(self.env.action_space.shape[0])
@@ -202,6 +222,32 @@ class Trainer:
         atomic_torch_save(policy_meta_from_checkpoint(ckpt), self.run_dir / "policy.pt")
         return self.run_dir / "checkpoint.pt"
 
+    def _snapshot(self, stats: dict[str, float]) -> Path:
+        """The actor as evaluated now, kept (``snapshots/policy_<step>.pt``): checkpoint.pt
+        and policy.pt hold only the latest, and the best policy of a run is often earlier."""
+        counters = {
+            "global_step": self.global_step,
+            "episodes": self.episodes,
+            "wall_s": self.wall_s + (time.perf_counter() - self._t0),
+        }
+        meta = policy_meta_from_checkpoint(
+            {
+                "algo": self.run.algo,
+                "run_config": dataclasses.asdict(self.run),
+                "obs_dim": self.obs_dim,
+                "act_dim": self.act_dim,
+                "obs_keys": self.obs_keys,
+                "counters": counters,
+                "policy": self.agent.policy_state(),
+            }
+        )
+        meta["counters"] = counters
+        meta["in_training_eval"] = dict(stats)
+        path = self.run_dir / "snapshots" / f"policy_{self.global_step:09d}.pt"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_torch_save(meta, path)
+        return path
+
     def _restore(self, ckpt: dict[str, Any]) -> None:
         if ckpt["obs_dim"] != self.obs_dim or ckpt["act_dim"] != self.act_dim:
             raise ConfigError(
@@ -226,7 +272,7 @@ class Trainer:
     def evaluate(self, stop: _Stop | None = None) -> dict[str, float] | None:
         """Deterministic episodes on the evaluation seeds; None if a stop signal came."""
         if self.eval_env is None:
-            self.eval_env = make_env(self.run.task, seed=self.run.seed + 1)
+            self.eval_env = make_env(self.run.task, seed=self.run.seed + 1, **self.run.task_options)
         returns, success, collision = [], [], []
         for i in range(self.run.eval_episodes):
             obs, _ = self.eval_env.reset(seed=episode_seed(self.run.seed, i, stream=1))
@@ -409,6 +455,7 @@ class Trainer:
         for k, v in stats.items():
             writer.add_scalar(k, v, self.global_step)
         self.last_eval_step = self.global_step
+        self._snapshot(stats)
         ev_csv.write(
             [
                 self.global_step,

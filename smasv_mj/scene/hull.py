@@ -19,6 +19,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from smasv_mj.units import heading_to_yaw, nm_to_m
 
 HULL_MJCF_PATH = Path(__file__).resolve().parents[2] / "assets" / "mjcf" / "smasv" / "smasv.xml"
@@ -28,6 +30,36 @@ N_BEAMS = 24
 """Number of lidar beams (rangefinders) per hull."""
 BEAM_SPACING_RAD = math.radians(15.0)
 """Angle between neighbouring beams, clockwise seen from above, rf_00 straight ahead."""
+
+
+def beam_hull_extent_m() -> np.ndarray:
+    """(24,) distance from the beams' origin to the edge of the collision box along each beam,
+    metres (58 m ahead and astern, 9 m abeam): subtracted from a range it gives the gap
+    between the hull and what the beam hit, along the beam (a broad obstacle off the beam's
+    axis can come nearer elsewhere: the smallest gap over the 24 beams is an estimate).
+
+    Read from the MJCF (the ``hull`` box geom and the ``rf_`` sites), not restated; the
+    sites must sit on the hull's centre line, inside the box, for the gap to mean that.
+    """
+    root = _load_root()
+    body = root.find("worldbody/body")
+    geom = next(g for g in body.iter("geom") if g.get("name") == "hull")
+    half = [float(v) for v in geom.get("size").split()]
+    gx, gy, _ = (float(v) for v in geom.get("pos", "0 0 0").split())
+    site = next(s for s in body.iter("site") if s.get("name") == "rf_00")
+    sx, sy, _ = (float(v) for v in site.get("pos").split())
+    # from the beam origin, the box spans [x0 - a, x0 + a] forward and [y0 - b, y0 + b] to port
+    x0, y0 = gx - sx, gy - sy
+    a, b = half[0], half[1]
+    if not (abs(x0) < a and abs(y0) < b):
+        raise ValueError("the lidar sites must lie inside the hull's collision box")
+    theta = np.arange(N_BEAMS) * BEAM_SPACING_RAD  # clockwise from the bow: body (cos, -sin)
+    dx, dy = np.cos(theta), -np.sin(theta)
+    with np.errstate(divide="ignore"):
+        tx = np.where(dx > 0, (x0 + a) / dx, np.where(dx < 0, (x0 - a) / dx, np.inf))
+        ty = np.where(dy > 0, (y0 + b) / dy, np.where(dy < 0, (y0 - b) / dy, np.inf))
+    return np.minimum(tx, ty)
+
 
 # Attributes whose value names another element (and therefore needs the prefix too).
 _REFERENCE_ATTRS = ("site", "joint", "body", "geom", "tendon", "objname", "childclass", "class")

@@ -24,6 +24,7 @@ import numpy as np
 from dm_control.suite import base
 
 from smasv_mj import colregs
+from smasv_mj.scene.hull import beam_hull_extent_m
 from smasv_mj.tasks import reward as rw
 from smasv_mj.tasks.config import TaskConfig
 from smasv_mj.tasks.world import (
@@ -48,6 +49,11 @@ HULL_OUTLINE_BODY_M = (
     (-58.0, -9.0),
 )
 """Points of the 116 m x 18 m hull (forward, starboard) checked against the chart for grounding."""
+
+BEAM_HULL_EXTENT_M = beam_hull_extent_m()
+"""(24,) beam origin to the collision box's edge along each beam, m: range minus it = hull gap."""
+PROXIMITY_SCALE_M = 116.0
+"""Length scale of the ``proximity`` observation, one ship length: exp(-gap / L)."""
 
 OUTCOMES = ("sailing", "arrived", "collision", "grounding", "left_chart")
 
@@ -280,6 +286,8 @@ class Navigation(base.Task):
         ranges = physics.lidar_ranges(OWN_SHIP)
         self._terms["obstacle"] = rw.obstacle_term(w, float(ranges.min()))
         self._terms["colregs"] = self._colregs_reward(physics)
+        gap = float(np.min(ranges - BEAM_HULL_EXTENT_M))
+        self._terms["clearance"] = rw.clearance_term(w, gap)
 
         for plan in self.world.ships:
             if self._outcome[plan.name] == "sailing":
@@ -387,7 +395,8 @@ class Navigation(base.Task):
         obs = collections.OrderedDict()
         xy = np.asarray(physics.position_xy(name))
         target = self.virtual_target(name)
-        lidar = physics.lidar_ranges(name) / self._w.radar_radius_m
+        ranges = physics.lidar_ranges(name)
+        lidar = ranges / self._w.radar_radius_m
         if cfg.observation == "paper":
             obs["position"] = (xy / cfg.position_scale_m).astype(np.float64)
             obs["target"] = (target / cfg.position_scale_m).astype(np.float64)
@@ -402,6 +411,8 @@ class Navigation(base.Task):
             [min(d / cfg.position_scale_m, 4.0), math.sin(-err), math.cos(err)]
         )
         obs["lidar"] = lidar
+        gap = np.maximum(ranges - BEAM_HULL_EXTENT_M, 0.0)
+        obs["proximity"] = np.exp(-gap / PROXIMITY_SCALE_M)
         obs["velocity"] = np.array([u / speed, v / speed, r * 116.0 / speed])
         obs["rudder"] = np.array([physics.rudder_angle(name) / MAX_RUDDER_COMMAND_RAD])
         return obs

@@ -33,6 +33,15 @@ paper's prose says it rewards. Distances inside are metres; ``d_nm`` marks nauti
   earlier (farther) the compliant action, the larger the reward. In a stand-on situation the
   starboard preference follows the paper ("changing course to starboard can more effectively
   reduce the probability of a collision", Rule 17(c)). Zero when no such encounter is active.
+
+One term is ours, not the paper's, and off by default (``clearance = 0``):
+
+* **Clearance**: ``R_s = clearance (1 - gap / clearance_distance)^2`` while the gap between
+  the hull and the nearest lidar return (the range less the hull's own extent along that
+  beam) is below ``clearance_distance``, 0 beyond. The paper's proximity term is flat
+  inside S1 (-5 whether the hull is 900 m or 5 m from the obstacle), so nothing in it tells
+  a close pass from a collision about to happen; this term grows as the gap closes. The
+  shipped policy's card says whether it was trained with it.
 """
 
 from __future__ import annotations
@@ -58,6 +67,8 @@ class RewardWeights:
     obstacle_seen: float = -1.0  # nearest return inside the radar radius
     safe_distance_m: float = nm_to_m(0.5)  # S1
     radar_radius_m: float = nm_to_m(3.5)
+    clearance: float = 0.0  # ours: per-step reward at zero hull gap (<= 0); 0 = the paper's
+    clearance_distance_m: float = nm_to_m(0.25)  # ours: the clearance term starts here
 
     def __post_init__(self):
         for f in fields(self):
@@ -69,10 +80,18 @@ class RewardWeights:
                 "RewardWeights: need 0 < safe_distance_m < radar_radius_m, got "
                 f"{self.safe_distance_m} and {self.radar_radius_m}"
             )
+        if self.clearance > 0.0:
+            raise ValueError(
+                f"RewardWeights.clearance must be <= 0 (a penalty), got {self.clearance}"
+            )
+        if self.clearance_distance_m <= 0.0:
+            raise ValueError(
+                f"RewardWeights.clearance_distance_m must be > 0, got {self.clearance_distance_m}"
+            )
 
 
-TERM_NAMES = ("goal", "yaw", "terminal", "obstacle", "colregs")
-"""Names of the five reward terms, in the order the paper lists them."""
+TERM_NAMES = ("goal", "yaw", "terminal", "obstacle", "colregs", "clearance")
+"""Names of the reward terms: the paper's five in its order, then ours (0 by default)."""
 
 
 def goal_term(w: RewardWeights, d_prev_m: float, d_now_m: float) -> float:
@@ -121,3 +140,12 @@ def colregs_term(
     if must_turn_starboard and starboard_command < 0.0:
         return -w.lambda_c * d_nm
     return w.lambda_c * d_nm
+
+
+def clearance_term(w: RewardWeights, gap_m: float) -> float:
+    """R_s: ``clearance (1 - gap/clearance_distance)^2`` for a hull gap inside the
+    clearance distance, 0 beyond (and always 0 with the paper's weights)."""
+    if w.clearance == 0.0 or gap_m >= w.clearance_distance_m:
+        return 0.0
+    x = 1.0 - max(gap_m, 0.0) / w.clearance_distance_m
+    return w.clearance * x * x
