@@ -179,6 +179,27 @@ def test_an_unknown_obstacle_placed_at_reset_is_seen_and_hit():
     assert env.task.reward_terms["terminal"] == -1000.0
 
 
+@pytest.mark.parametrize("gap_m, speed_ms", [(3.0, 6.0), (0.5, 1.3), (1.5, 2.0)])
+def test_a_hull_that_touches_and_bounces_clear_inside_one_control_step_has_collided(
+    gap_m, speed_ms
+):
+    """Contacts are read at every physics step: reading them only at the end of the 2 s
+    control step missed a bow-on hit at 12 kn (the hull bounced back, clear of the cylinder,
+    within the step) and let trained policies learn to nudge obstacles aside."""
+    env = smasv_mj.load("env_train_fixed", seed=1, unknown_obstacles=(1, 1))
+    env.reset()
+    ((ox, oy, r),) = env.task.unknown_obstacles
+    physics = env.physics
+    physics.set_ship_state("own", ox, oy - r - 58.0 - gap_m, 0.0, speed_ms)
+    physics.forward()
+    ts = env.step(np.zeros(1))
+    assert physics.nu("own")[0] < 0.5 * speed_ms  # it did hit: the surge speed is gone
+    assert env.task.outcome == "collision" and ts.discount == 0.0
+    # Placing the ship elsewhere clears the record; a clean step does not collide.
+    physics.set_ship_state("own", ox, oy - r - 2000.0, 0.0, speed_ms)
+    assert not physics.in_contact("own")
+
+
 @pytest.mark.parametrize("task_name", ["env_train", "dover"])
 def test_every_episode_gets_its_unknown_obstacles_clear_of_start_and_goal(task_name):
     """The configured (min, max) unknown cylinders are placed in every episode, short random

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import mujoco
-import numpy as np
 
 from smasv_mj.colregs import ShipState
 from smasv_mj.sim import ShipPhysics
@@ -27,6 +26,7 @@ class NavigationPhysics(ShipPhysics):
         m = self.model.ptr
         self._hull_body = {name: int(m.body(f"{name}/hull").id) for name in self.ship_names()}
         self._sensors_per_control_step = True
+        self._touched: set[str] = set()  # hulls in contact during the last step() call
         # Unknown obstacles are static geoms moved every episode (place_cylinder). MuJoCo's
         # static-geometry midphase tree is built at compile time and would never pair a hull
         # with a moved cylinder; with a handful of colliding geoms (islands never collide)
@@ -34,18 +34,25 @@ class NavigationPhysics(ShipPhysics):
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
 
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps; the lidar is evaluated once, for the final state."""
+        """Advance ``nstep`` physics steps; the lidar is evaluated once, for the final state.
+
+        Contacts are read after every physics step: a hull that touches a cylinder inside a
+        control step and bounces clear by its end has still collided (``in_contact``).
+        """
         m, d = self.model.ptr, self.data.ptr
-        if not self._sensors_per_control_step:
-            super().step(nstep)
-            return
-        m.opt.disableflags |= _SENSOR_OFF
+        self._touched = set()
+        if self._sensors_per_control_step:
+            m.opt.disableflags |= _SENSOR_OFF
         try:
-            super().step(nstep)
+            for _ in range(nstep):
+                super().step(1)  # mj_step's contacts are those of the state it started from
+                if d.ncon:
+                    self._touched |= self._hulls_in(d)
         finally:
             m.opt.disableflags &= ~_SENSOR_OFF
-        mujoco.mj_fwdPosition(m, d)
-        mujoco.mj_sensorPos(m, d)
+        if self._sensors_per_control_step:
+            mujoco.mj_fwdPosition(m, d)
+            mujoco.mj_sensorPos(m, d)
 
     def set_sensors_every_substep(self, flag: bool) -> None:
         """Evaluate the rangefinders inside every physics step (benchmarks compare the two)."""
@@ -61,6 +68,11 @@ class NavigationPhysics(ShipPhysics):
     ) -> None:
         """Place ship ``name`` at world (x east, y north) metres, NED heading, surge speed."""
         self.set_pose(name, x_m, y_m, heading_rad, speed_ms)
+        self._touched.discard(name)
+
+    def reset(self, keyframe_id=None) -> None:
+        super().reset(keyframe_id)
+        self._touched = set()
 
     def place_cylinder(self, geom_name: str, x_m: float, y_m: float, radius_m: float) -> None:
         """Move a static cylinder geom and set its radius (unknown obstacles, per episode)."""
@@ -76,13 +88,16 @@ class NavigationPhysics(ShipPhysics):
         m.geom_rbound[gid] = math.hypot(radius_m, half_height)
         m.geom_aabb[gid, 3:6] = (radius_m, radius_m, half_height)
 
+    def _hulls_in(self, d) -> set[str]:
+        """Names of the ships whose hull is in one of ``d``'s current contacts."""
+        bodies = self.model.ptr.geom_bodyid
+        touching = set(bodies[d.contact.geom1[: d.ncon]]) | set(bodies[d.contact.geom2[: d.ncon]])
+        return {name for name, body in self._hull_body.items() if body in touching}
+
     def in_contact(self, name: str) -> bool:
-        """Whether ship ``name``'s hull touches anything (another hull, a cylinder)."""
+        """Whether ship ``name``'s hull touches anything (another hull, a cylinder) now, or
+        touched it at any physics step of the last ``step`` call."""
+        if name in self._touched:
+            return True
         d = self.data.ptr
-        if d.ncon == 0:
-            return False
-        body = self._hull_body[name]
-        geom_body = self.model.ptr.geom_bodyid
-        g1 = d.contact.geom1[: d.ncon]
-        g2 = d.contact.geom2[: d.ncon]
-        return bool(np.any(geom_body[g1] == body) or np.any(geom_body[g2] == body))
+        return bool(d.ncon) and name in self._hulls_in(d)
