@@ -14,19 +14,17 @@ from smasv_mj.agents.sac import SACConfig
 torch.set_num_threads(1)
 
 
-def test_export_writes_a_loadable_policy_and_a_model_card(tmp_path):
-    run = RunConfig(
-        task="gym:Pendulum-v1",
-        total_steps=200,
-        eval_every=0,
-        progress=False,
-        device="cpu",
-        torch_threads=1,
-        seed=4,
-    )
+def _trained(tmp_path, **run) -> Trainer:
+    """A tiny SAC run on Pendulum, trained, in ``tmp_path / "run"``."""
+    config = RunConfig(task="gym:Pendulum-v1", progress=False, device="cpu", torch_threads=1, **run)
     sac = SACConfig(learning_starts=50, batch_size=16, actor_hidden=(8,), critic_hidden=(8,))
-    trainer = Trainer(run, sac, tmp_path / "run", command="python -m smasv_mj.train ...")
+    trainer = Trainer(config, sac, tmp_path / "run", command="python -m smasv_mj.train ...")
     assert trainer.train() == 0
+    return trainer
+
+
+def test_export_writes_a_loadable_policy_and_a_model_card(tmp_path):
+    trainer = _trained(tmp_path, total_steps=200, eval_every=0, seed=4)
     out = tmp_path / "shipped" / "sac_test.pt"
     note = "trained before the obstacle fix"
     args = [str(tmp_path / "run"), "--out", str(out), "--episodes", "2", "--note", note]
@@ -77,19 +75,7 @@ def test_the_evaluation_measures_the_closest_approach_to_cylinders():
 
 
 def test_every_evaluation_keeps_a_snapshot_and_export_ships_the_chosen_one(tmp_path):
-    run = RunConfig(
-        task="gym:Pendulum-v1",
-        total_steps=300,
-        eval_every=100,
-        eval_episodes=1,
-        progress=False,
-        device="cpu",
-        torch_threads=1,
-        seed=2,
-    )
-    sac = SACConfig(learning_starts=50, batch_size=16, actor_hidden=(8,), critic_hidden=(8,))
-    trainer = Trainer(run, sac, tmp_path / "run", command="python -m smasv_mj.train ...")
-    assert trainer.train() == 0
+    trainer = _trained(tmp_path, total_steps=300, eval_every=100, eval_episodes=1, seed=2)
     snaps = sorted((tmp_path / "run" / "snapshots").glob("policy_*.pt"))
     assert [p.name for p in snaps] == [f"policy_{s:09d}.pt" for s in (100, 200, 300)]
     first = torch.load(snaps[0], weights_only=True)

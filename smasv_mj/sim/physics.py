@@ -109,10 +109,20 @@ class ShipPhysics(engine.Physics):
         """The callback object (for benchmarks and tests)."""
         return self._hydro
 
-    def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps with the hydrodynamics callback installed."""
+    def step(self, nstep: int = 1, after_each=None) -> None:
+        """Advance ``nstep`` physics steps with the hydrodynamics callback installed.
+
+        ``after_each(data)``, if given, runs after every physics step (one ``mj_step`` call
+        each then, instead of one call for all ``nstep``); ``data`` is the raw ``MjData``.
+        """
+        m, d = self.model.ptr, self.data.ptr
         with self.check_invalid_state(), self._hydro.installed():
-            mujoco.mj_step(self.model.ptr, self.data.ptr, nstep)
+            if after_each is None:
+                mujoco.mj_step(m, d, nstep)
+            else:
+                for _ in range(nstep):
+                    mujoco.mj_step(m, d)
+                    after_each(d)
 
     # Named accessors --------------------------------------------------------------------
     def ship_names(self) -> tuple[str, ...]:

@@ -52,7 +52,9 @@ HULL_OUTLINE_BODY_M = (
 
 BEAM_HULL_EXTENT_M = beam_hull_extent_m()
 """(24,) beam origin to the collision box's edge along each beam, m: range minus it = hull gap."""
-PROXIMITY_SCALE_M = 116.0
+SHIP_LENGTH_M = float(BEAM_HULL_EXTENT_M[0] + BEAM_HULL_EXTENT_M[len(BEAM_HULL_EXTENT_M) // 2])
+"""L of the collision box (bow beam plus stern beam), 116 m: the task's length scale."""
+PROXIMITY_SCALE_M = SHIP_LENGTH_M
 """Length scale of the ``proximity`` observation, one ship length: exp(-gap / L)."""
 
 OUTCOMES = ("sailing", "arrived", "collision", "grounding", "left_chart")
@@ -238,7 +240,7 @@ class Navigation(base.Task):
         if not chart.navigable_xy(float(xy[0]), float(xy[1])):
             return False
         for x, y, rr in placed:
-            if math.hypot(xy[0] - x, xy[1] - y) < r + rr + 4 * 116.0:
+            if math.hypot(xy[0] - x, xy[1] - y) < r + rr + 4 * SHIP_LENGTH_M:
                 return False
         return True
 
@@ -413,7 +415,7 @@ class Navigation(base.Task):
         obs["lidar"] = lidar
         gap = np.maximum(ranges - BEAM_HULL_EXTENT_M, 0.0)
         obs["proximity"] = np.exp(-gap / PROXIMITY_SCALE_M)
-        obs["velocity"] = np.array([u / speed, v / speed, r * 116.0 / speed])
+        obs["velocity"] = np.array([u / speed, v / speed, r * SHIP_LENGTH_M / speed])
         obs["rudder"] = np.array([physics.rudder_angle(name) / MAX_RUDDER_COMMAND_RAD])
         return obs
 

@@ -2,8 +2,10 @@
 
 Lidar is computed once per control step, not every physics step: the rangefinders are
 switched off (``mjDSBL_SENSOR``) for the substeps, and after the last one the position stage
-and the position sensors run once for the *current* state (the agent's observation and the
-contact check both read that state). ``python -m smasv_mj.bench lidar`` measures the saving.
+and the position sensors run once for the *current* state (the agent's observation reads
+that state). ``python -m smasv_mj.bench lidar`` measures the saving. Contacts, in contrast, are
+read after every physics step (``in_contact``): a hull can hit a cylinder and bounce clear
+within one control step.
 """
 
 from __future__ import annotations
@@ -44,10 +46,8 @@ class NavigationPhysics(ShipPhysics):
         if self._sensors_per_control_step:
             m.opt.disableflags |= _SENSOR_OFF
         try:
-            for _ in range(nstep):
-                super().step(1)  # mj_step's contacts are those of the state it started from
-                if d.ncon:
-                    self._touched |= self._hulls_in(d)
+            # mj_step's contacts are those of the state it started from.
+            super().step(nstep, after_each=self._record_contacts)
         finally:
             m.opt.disableflags &= ~_SENSOR_OFF
         if self._sensors_per_control_step:
@@ -87,6 +87,10 @@ class NavigationPhysics(ShipPhysics):
         # Keep the bounding volumes the collision and ray midphases use in step with the size.
         m.geom_rbound[gid] = math.hypot(radius_m, half_height)
         m.geom_aabb[gid, 3:6] = (radius_m, radius_m, half_height)
+
+    def _record_contacts(self, d) -> None:
+        if d.ncon:
+            self._touched |= self._hulls_in(d)
 
     def _hulls_in(self, d) -> set[str]:
         """Names of the ships whose hull is in one of ``d``'s current contacts."""
