@@ -60,6 +60,9 @@ RESUMABLE = (
     "torch_threads",
     "progress",
 )
+# Algorithm settings a flag may set, new run or resumed: they change what is evaluated and
+# shipped, not what is learned, so switching them on resume keeps the run one run.
+ALGO_FLAGS = {"actor_ema": ("sac",)}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,6 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-every", type=int)
     p.add_argument("--torch-threads", type=int)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--actor-ema",
+        type=float,
+        metavar="EMA",
+        help="sac: evaluate and ship a Polyak-averaged actor (coefficient per update, e.g. "
+        "0.001; 0: the online actor); a resumed run may switch it",
+    )
     p.add_argument(
         "--help-config",
         action="store_true",
@@ -129,7 +139,24 @@ def resolve(args: argparse.Namespace) -> tuple[RunConfig, object]:
         config = default_config_file(args.algo, args.task)
         if config is not None:
             print(f"configuration: {config} (pass --config to use another)")
-    return build_configs(config, overrides)
+    run, algo_cfg = build_configs(config, overrides)
+    return run, apply_algo_flags(args, run.algo, algo_cfg)
+
+
+def apply_algo_flags(args: argparse.Namespace, algo: str, algo_cfg):
+    """``algo_cfg`` with the ``ALGO_FLAGS`` given on the command line set (and validated)."""
+    values = {}
+    for key, algos in ALGO_FLAGS.items():
+        v = getattr(args, key, None)
+        if v is None:
+            continue
+        if algo not in algos:
+            raise ConfigError(f"--{key.replace('_', '-')} applies to {list(algos)}, not {algo!r}")
+        values[key] = v
+    if not values:
+        return algo_cfg
+    merged = {**dataclasses.asdict(algo_cfg), **values}
+    return config_from_dict(type(algo_cfg), merged, f"--{algo} flags")
 
 
 def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, object]:
@@ -177,6 +204,7 @@ def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict]:
     run = config_from_dict(RunConfig, run_values, "resume")
     _, cfg_cls = ALGOS[run.algo]
     algo_cfg = config_from_dict(cfg_cls, dict(ckpt["algo_config"]), f"checkpoint[{run.algo}]")
+    algo_cfg = apply_algo_flags(args, run.algo, algo_cfg)
     if run.total_steps <= ckpt["counters"]["global_step"]:
         print(
             f"note: the run already has {ckpt['counters']['global_step']} steps >= "

@@ -4,6 +4,7 @@ the stacked critics, save → load, determinism, load_policy."""
 from __future__ import annotations
 
 import collections
+import copy
 
 import numpy as np
 import pytest
@@ -281,3 +282,49 @@ def test_policy_frequency_skips_actor_updates_between():
     assert same(snapshots[0], snapshots[1]) and not same(snapshots[1], snapshots[2])
     assert same(snapshots[2], snapshots[3]) and same(snapshots[3], snapshots[4])
     assert not same(snapshots[4], snapshots[5])
+
+
+def test_averaged_actor_follows_the_online_one_by_its_polyak_coefficient():
+    ema = 0.25
+    agent = SAC(OBS, ACT, tiny_config("sac", actor_ema=ema), CPU, seed=0)
+    before = [p.detach().clone() for p in agent.actor_avg.parameters()]
+    agent.update(*fixed_batch())
+    online = list(agent.actor.parameters())
+    for b, avg, on in zip(before, agent.actor_avg.parameters(), online, strict=True):
+        torch.testing.assert_close(avg, b + ema * (on.detach() - b))
+        assert not torch.equal(avg, on)  # the average lags the online actor
+    # Evaluation and the policy file use the average; exploration the online actor.
+    o = np.random.default_rng(0).standard_normal(OBS).astype(np.float32)
+    with torch.no_grad():
+        expect = agent.actor_avg.deterministic(torch.from_numpy(o).reshape(1, -1))[0].numpy()
+        online_a = agent.actor.deterministic(torch.from_numpy(o).reshape(1, -1))[0].numpy()
+    np.testing.assert_allclose(agent.act(o), expect, atol=1e-6)
+    assert not np.allclose(expect, online_a)
+    policy = Policy(
+        {"obs_dim": OBS, "act_dim": ACT, "obs_keys": None, "policy": agent.policy_state()}
+    )
+    np.testing.assert_allclose(policy(o), expect, atol=1e-6)
+
+
+def test_switching_the_averaged_actor_on_at_resume_starts_it_at_the_online_actor():
+    plain = SAC(OBS, ACT, tiny_config("sac"), CPU, seed=4)
+    drive(plain, 40)
+    resumed = SAC(OBS, ACT, tiny_config("sac", actor_ema=0.01), CPU, seed=4)
+    resumed.load_state_dict(copy.deepcopy(plain.state_dict()))  # no tensors shared
+    for avg, on in zip(resumed.actor_avg.parameters(), plain.actor.parameters(), strict=True):
+        assert torch.equal(avg, on)
+    # Learning is unchanged by the average: both go on with identical actions.
+    torch.manual_seed(3)
+    xa = drive(plain, 30, seed=1)
+    torch.manual_seed(3)
+    xb = drive(resumed, 30, seed=1)
+    np.testing.assert_array_equal(xa, xb)
+    # A checkpoint with an average restores that average, not the online actor.
+    again = SAC(OBS, ACT, tiny_config("sac", actor_ema=0.01), CPU, seed=0)
+    again.load_state_dict(copy.deepcopy(resumed.state_dict()))
+    for a, b in zip(again.actor_avg.parameters(), resumed.actor_avg.parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert not all(
+        torch.equal(a, b)
+        for a, b in zip(again.actor_avg.parameters(), again.actor.parameters(), strict=True)
+    )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -14,10 +16,16 @@ from smasv_mj.agents.sac import SACConfig
 torch.set_num_threads(1)
 
 
-def _trained(tmp_path, **run) -> Trainer:
+def _trained(tmp_path, actor_ema: float = 0.0, **run) -> Trainer:
     """A tiny SAC run on Pendulum, trained, in ``tmp_path / "run"``."""
     config = RunConfig(task="gym:Pendulum-v1", progress=False, device="cpu", torch_threads=1, **run)
-    sac = SACConfig(learning_starts=50, batch_size=16, actor_hidden=(8,), critic_hidden=(8,))
+    sac = SACConfig(
+        learning_starts=50,
+        batch_size=16,
+        actor_hidden=(8,),
+        critic_hidden=(8,),
+        actor_ema=actor_ema,
+    )
     trainer = Trainer(config, sac, tmp_path / "run", command="python -m smasv_mj.train ...")
     assert trainer.train() == 0
     return trainer
@@ -94,3 +102,42 @@ def test_every_evaluation_keeps_a_snapshot_and_export_ships_the_chosen_one(tmp_p
     assert "trained for 100 environment steps" in card and "--snapshot 100" in card
     with pytest.raises(SystemExit):
         export_main([str(tmp_path / "run"), "--out", str(out), "--snapshot", "150"])
+
+
+def test_evaluate_only_validates_a_snapshot_or_its_online_actor_and_writes_no_policy(
+    tmp_path, capsys
+):
+    from smasv_mj.agents.runner import episode_seed
+
+    _trained(tmp_path, actor_ema=0.05, total_steps=200, eval_every=100, eval_episodes=1, seed=3)
+    snaps = tmp_path / "run" / "snapshots"
+    assert (snaps / "policy_000000200_online.pt").exists()
+    obs = np.array([0.3, -0.2, 0.1], np.float32)
+    averaged, online = (
+        load_policy(snaps / "policy_000000200.pt"),
+        load_policy(snaps / "policy_000000200_online.pt"),
+    )
+    assert not np.array_equal(averaged(obs), online(obs))
+    out = tmp_path / "never.pt"
+    results = {}
+    for flag in ([], ["--online"]):
+        path = tmp_path / f"val{len(flag)}.json"
+        base = [str(tmp_path / "run"), "--out", str(out), "--snapshot", "200", "--episodes", "2"]
+        argv = [*base, "--seed-stream", "3", "--evaluate-only", "--json", str(path), *flag]
+        assert export_main(argv) == 0
+        results[bool(flag)] = json.loads(path.read_text())
+    assert not out.exists() and not out.with_suffix(".md").exists()
+    printed = capsys.readouterr().out
+    assert "snapshot 200 (online actor): 2 episodes on seed stream 3" in printed
+    for r in results.values():
+        assert r["seed_stream"] == 3 and r["global_step"] == 200
+        seeds = [e["seed"] for e in r["per_episode"]]
+        assert seeds == [episode_seed(3, i, stream=3) for i in range(2)]
+        assert {e["outcome"] for e in r["per_episode"]} == {"time-out"}  # Pendulum never ends
+    assert results[True]["online"] and not results[False]["online"]
+    assert results[True]["return_mean"] != results[False]["return_mean"]
+    # The shipped card's figures come from the held-out stream only.
+    with pytest.raises(SystemExit):
+        export_main([str(tmp_path / "run"), "--out", str(out), "--seed-stream", "3"])
+    with pytest.raises(SystemExit):
+        export_main([str(tmp_path / "run"), "--out", str(out), "--online", "--evaluate-only"])

@@ -331,3 +331,41 @@ def test_bad_task_options_exit_2_naming_them(task, options, message, tmp_path, c
     assert main(["--config", str(path), "--run-dir", str(tmp_path / "run")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_resume_may_switch_on_the_averaged_actor_and_ships_it(tmp_path):
+    cfg = write_config(tmp_path, "sac")
+    run_dir = tmp_path / "run"
+    first = train(
+        "--config", str(cfg), "--total-steps", "300", "--eval-every", "0", "--run-dir", str(run_dir)
+    )
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert "actor_avg" not in load_checkpoint(run_dir)["agent"]
+    resumed = train("--resume", str(run_dir), "--total-steps", "500", "--actor-ema", "0.01")
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    ckpt = load_checkpoint(run_dir)
+    assert ckpt["algo_config"]["actor_ema"] == 0.01
+    assert "actor_ema = 0.01" in (run_dir / "config.toml").read_text()
+    avg, online = ckpt["agent"]["actor_avg"], ckpt["agent"]["actor"]
+    shipped = torch.load(run_dir / "policy.pt", weights_only=True)["policy"]["state_dict"]
+    assert all(torch.equal(shipped[k], avg[k]) for k in avg)
+    assert not all(torch.equal(avg[k], online[k]) for k in avg)
+    # A later resume without the flag keeps the run's setting.
+    again = train("--resume", str(run_dir), "--total-steps", "600")
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert load_checkpoint(run_dir)["algo_config"]["actor_ema"] == 0.01
+
+
+@pytest.mark.parametrize(
+    "algo, value, message",
+    [("ddpg", "0.01", "--actor-ema applies to \\['sac'\\]"), ("sac", "1.5", "actor_ema must be")],
+)
+def test_a_bad_actor_ema_flag_exits_2_naming_it(algo, value, message, tmp_path, capsys):
+    import re
+
+    from smasv_mj.train import main
+
+    cfg = write_config(tmp_path, algo)
+    argv = ["--config", str(cfg), "--run-dir", str(tmp_path / "run"), "--actor-ema", value]
+    assert main(argv) == 2
+    assert re.search(message, capsys.readouterr().err)

@@ -5,12 +5,18 @@ what ``load_policy("pretrained")`` reads) and a model card next to it (``<name>.
 command(s) that trained it, steps, episodes, training wall time, machine, seed, and the
 success / collision rates of ``--episodes`` deterministic evaluation episodes on the run's
 task, seeded apart from the training and in-training evaluation episodes.
+
+``--evaluate-only`` writes nothing: it prints the rates and every episode's outcome, on the
+held-out stream or another (``--seed-stream``), for a snapshot (``--snapshot STEP``) or the
+learning actor beside an averaged one (``--online``) — how a checkpoint is chosen on
+validation episodes before the chosen one is evaluated once on the held-out ones.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import platform
 import sys
 import time
@@ -25,6 +31,7 @@ from smasv_mj.agents.policy import PRETRAINED_PATH, Policy, policy_meta_from_che
 from smasv_mj.agents.runner import episode_seed, load_checkpoint
 
 EXPORT_STREAM = 2  # episode-seed stream: not training (0), not in-training evaluation (1)
+VALIDATION_STREAM = 3  # for choosing among checkpoints, kept apart from the held-out stream
 
 
 def task_conditions(env) -> str:
@@ -61,15 +68,24 @@ def _clearance_m(env, cylinders: np.ndarray) -> float:
 
 
 def evaluate_policy(
-    policy: Policy, task: str, episodes: int, seed: int, task_options: dict | None = None
+    policy: Policy,
+    task: str,
+    episodes: int,
+    seed: int,
+    task_options: dict | None = None,
+    stream: int = EXPORT_STREAM,
 ) -> dict[str, float]:
     """Deterministic episodes of ``policy``: success, collision and, on our tasks, how close
     the ship came to a cylinder (hull centre to its edge) against the safe distance S1.
-    ``task_options`` are the run's (its reward weights change the return, not the outcome)."""
+    ``task_options`` are the run's (its reward weights change the return, not the outcome);
+    episode ``i`` is seeded ``episode_seed(seed, i, stream)``. ``stats["per_episode"]`` lists
+    every episode's outcome."""
     env = make_env(task, seed=seed, **(task_options or {}))
     returns, lengths, success, collision, clearance = [], [], [], [], []
+    per_episode = []
     for i in range(episodes):
-        obs, _ = env.reset(seed=episode_seed(seed, i, stream=EXPORT_STREAM))
+        ep_seed = episode_seed(seed, i, stream=stream)
+        obs, _ = env.reset(seed=ep_seed)
         cylinders = _cylinders(env)
         total, n, done, info, closest = 0.0, 0, False, {}, float("inf")
         while not done:
@@ -84,8 +100,21 @@ def evaluate_policy(
         success.append(bool(info.get("success", False)))
         collision.append(bool(info.get("collision", False)))
         clearance.append(closest)
+        per_episode.append(
+            {
+                "episode": i,
+                "seed": int(ep_seed),
+                "outcome": "success"
+                if success[-1]
+                else ("collision" if collision[-1] else "time-out"),
+                "steps": n,
+                "return": total,
+                "closest_m": closest,
+            }
+        )
     stats = {
         "episodes": episodes,
+        "seed_stream": stream,
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),
         "length_mean": float(np.mean(lengths)),
@@ -101,6 +130,7 @@ def evaluate_policy(
         stats["clearance_median_m"] = float(np.median(ok))
         stats["clearance_p10_m"] = float(np.percentile(ok, 10))
         stats["inside_s1_rate"] = float(np.mean(np.asarray(ok) < s1))
+    stats["per_episode"] = per_episode
     return stats
 
 
@@ -143,6 +173,24 @@ def main(argv: list[str] | None = None) -> int:
         help="ship the run's actor as evaluated in training at STEP (snapshots/), not its last",
     )
     p.add_argument(
+        "--online",
+        action="store_true",
+        help="with --snapshot, the learning actor of a run that evaluates an averaged one",
+    )
+    p.add_argument(
+        "--seed-stream",
+        type=int,
+        default=EXPORT_STREAM,
+        help=f"episode-seed stream (default {EXPORT_STREAM}, held out; {VALIDATION_STREAM} for "
+        "validation; 0 and 1 are training's and the in-training evaluations')",
+    )
+    p.add_argument(
+        "--evaluate-only",
+        action="store_true",
+        help="print the evaluation and every episode's outcome; write no policy or card",
+    )
+    p.add_argument("--json", type=Path, help="also write the evaluation to this JSON file")
+    p.add_argument(
         "--note",
         action="append",
         default=[],
@@ -157,24 +205,70 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.torch_threads < 1:
         p.error("--torch-threads must be >= 1")
+    if args.online and args.snapshot is None:
+        p.error("--online needs --snapshot STEP")
+    if args.episodes < 1:
+        p.error("--episodes must be >= 1")
+    if not args.evaluate_only and args.seed_stream != EXPORT_STREAM:
+        p.error(
+            f"a shipped policy is evaluated on the held-out stream {EXPORT_STREAM}; use "
+            "--evaluate-only for another stream"
+        )
     torch.set_num_threads(args.torch_threads)
     ckpt = load_checkpoint(args.run_dir)
     if args.snapshot is None:
         meta = policy_meta_from_checkpoint(ckpt)
         counters = ckpt["counters"]
     else:
-        path = args.run_dir / "snapshots" / f"policy_{args.snapshot:09d}.pt"
+        suffix = "_online" if args.online else ""
+        path = args.run_dir / "snapshots" / f"policy_{args.snapshot:09d}{suffix}.pt"
         if not path.exists():
-            taken = sorted(int(f.stem.split("_")[1]) for f in path.parent.glob("policy_*.pt"))
-            p.error(f"no snapshot at step {args.snapshot} in {path.parent}; steps: {taken}")
+            taken = sorted(
+                int(f.stem.split("_")[1]) for f in path.parent.glob(f"policy_*{suffix}.pt")
+            )
+            kind = "online-actor snapshot" if args.online else "snapshot"
+            p.error(f"no {kind} at step {args.snapshot} in {path.parent}; steps: {taken}")
         meta = torch.load(path, map_location="cpu", weights_only=True)
         counters = meta.pop("counters")
         meta.pop("in_training_eval", None)
     run = ckpt["run_config"]
     task_options = run.get("task_options") or {}
     t0 = time.perf_counter()
-    stats = evaluate_policy(Policy(meta), run["task"], args.episodes, run["seed"], task_options)
+    stats = evaluate_policy(
+        Policy(meta), run["task"], args.episodes, run["seed"], task_options, args.seed_stream
+    )
     eval_s = time.perf_counter() - t0
+    per_episode = stats.pop("per_episode")
+    if args.json is not None:
+        record = {
+            "run_dir": str(args.run_dir),
+            "snapshot": args.snapshot,
+            "online": args.online,
+            "global_step": counters["global_step"],
+            **stats,
+            "per_episode": per_episode,
+        }
+        args.json.write_text(json.dumps(record, indent=1) + "\n")
+    if args.evaluate_only:
+        which = (
+            f"snapshot {args.snapshot}" + (" (online actor)" if args.online else "")
+            if args.snapshot is not None
+            else f"last checkpoint (step {counters['global_step']})"
+        )
+        print(
+            f"{args.run_dir}, {which}: {stats['episodes']} episodes on seed stream "
+            f"{args.seed_stream} ({eval_s:.0f} s)"
+        )
+        for e in per_episode:
+            print(
+                f"  episode {e['episode']:3d} seed {e['seed']:>10d}: {e['outcome']:9s} "
+                f"{e['steps']:5d} steps, closest {e['closest_m']:.0f} m"
+            )
+        print(
+            f"success {stats['success_rate']:.1%}, collision {stats['collision_rate']:.1%}, "
+            f"return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}"
+        )
+        return 0
     reached = first_eval_reaching(args.run_dir, args.threshold)
     commands = (args.run_dir / "command.txt").read_text().strip().splitlines()
     meta["evaluation"] = stats
@@ -223,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Reproduce the evaluation: `python -m smasv_mj.agents.export {args.run_dir} "
         f"--episodes {args.episodes}"
-        + (f" --snapshot {args.snapshot}`" if args.snapshot is not None else "`"),
+        + (f" --snapshot {args.snapshot}" if args.snapshot is not None else "")
+        + (" --online`" if args.online else "`"),
     ]
     if args.note:
         card += ["", "## Notes", "", *[f"- {line}" for line in args.note]]

@@ -242,9 +242,14 @@ class Trainer:
             }
         )
         meta["counters"] = counters
-        meta["in_training_eval"] = dict(stats)
         path = self.run_dir / "snapshots" / f"policy_{self.global_step:09d}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
+        if getattr(self.agent, "actor_avg", None) is not None:
+            # The learning actor beside the averaged one that was evaluated, so the two can be
+            # compared on the same episodes later (export --snapshot STEP --online).
+            online = {**meta, "policy": self.agent.policy_state(online=True)}
+            atomic_torch_save(online, path.with_name(path.stem + "_online.pt"))
+        meta["in_training_eval"] = dict(stats)
         atomic_torch_save(meta, path)
         return path
 

@@ -6,7 +6,12 @@
 - actor 2×256 ReLU, tanh-squashed Gaussian, L_π = E[α log π(a|s) − min_j Q_j(s, a)];
 - automatic temperature L(α) = E[−α (log π(a|s) + H0)], H0 = −dim(A), optimising log α:
   when the entropy −log π is below H0 the gradient raises α, above H0 it lowers it;
-- a replay memory and uniformly random warm-up actions.
+- a replay memory and uniformly random warm-up actions;
+- optionally (``actor_ema`` > 0) a Polyak-averaged copy of the actor that evaluation and the
+  policy files use while exploration and learning keep the online actor (Polyak & Juditsky
+  1992 iterate averaging): its weights move by ``actor_ema`` toward the online actor's after
+  every actor update, which damps the checkpoint-to-checkpoint swing of a deterministic
+  policy without touching what is learned.
 
 Speed (CPU): both critics run as one stacked batched-matmul chain (networks.StackedCritic);
 the actor loss backpropagates through the critic with the critic's parameters frozen, so no
@@ -16,6 +21,7 @@ the fused kernel; Polyak averaging is one foreach lerp; losses stay tensors unti
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +62,15 @@ class SACConfig:
         "stay unscaled); it sets the Q scale against the entropy term α·log π",
     )
 
+    actor_ema: float = field(
+        0.0,
+        "Polyak coefficient of the averaged actor that evaluation and policy files use: "
+        "average ← ema·online + (1−ema)·average per actor update; 0: off (the online actor). "
+        "It does not change learning, so a resumed run may switch it (--actor-ema)",
+    )
+
     def validate(self) -> None:
+        require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         require(0.0 < self.gamma <= 1.0, f"gamma must be in (0, 1], got {self.gamma}")
         require(0.0 < self.tau <= 1.0, f"tau must be in (0, 1], got {self.tau}")
         for name in ("q_lr", "policy_lr", "alpha_lr", "alpha"):
@@ -111,10 +125,16 @@ class SAC(Agent):
         self._online = list(self.critic.parameters())
         self._target = list(self.critic_target.parameters())
         self._last_losses: torch.Tensor | None = None
+        self.actor_avg = None
+        if c.actor_ema > 0:
+            self.actor_avg = copy.deepcopy(self.actor).requires_grad_(False)
+            self._avg = list(self.actor_avg.parameters())
+            self._actor_params = list(self.actor.parameters())
 
     # --- acting -----------------------------------------------------------------------------
     def policy_module(self):
-        return self.actor
+        """The actor that evaluation and policy files use: the average when kept."""
+        return self.actor if self.actor_avg is None else self.actor_avg
 
     def explore(self, obs):
         if self.env_steps < self.config.learning_starts:
@@ -163,6 +183,9 @@ class SAC(Agent):
             actor_loss.backward()
             self.actor_opt.step()
             self.critic.requires_grad_(True)
+            if self.actor_avg is not None:
+                with torch.no_grad():
+                    torch._foreach_lerp_(self._avg, self._actor_params, c.actor_ema)
 
             logp = logp.detach()
             if c.autotune:
@@ -196,16 +219,25 @@ class SAC(Agent):
         }
 
     def _extra_state(self):
-        return {"log_alpha": self.log_alpha.detach().cpu(), "buffer": self.buffer.state_dict()}
+        extra = {"log_alpha": self.log_alpha.detach().cpu(), "buffer": self.buffer.state_dict()}
+        if self.actor_avg is not None:
+            extra["actor_avg"] = self.actor_avg.state_dict()
+        return extra
 
     def _load_extra_state(self, state):
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
         self.buffer.load_state_dict(state["buffer"])
+        if self.actor_avg is not None:
+            # A run that kept no average (or a resume that switches it on) starts it at the
+            # online actor.
+            self.actor_avg.load_state_dict(state.get("actor_avg", self.actor.state_dict()))
 
-    def policy_state(self):
+    def policy_state(self, online: bool = False):
+        """The evaluated actor (the average when kept), or with ``online`` the learning one."""
+        actor = self.actor if online else self.policy_module()
         return {
             "kind": "squashed_gaussian",
             "hidden": list(self.config.actor_hidden),
-            "state_dict": {k: v.detach().cpu() for k, v in self.actor.state_dict().items()},
+            "state_dict": {k: v.detach().cpu() for k, v in actor.state_dict().items()},
         }
