@@ -60,9 +60,15 @@ RESUMABLE = (
     "torch_threads",
     "progress",
 )
-# Algorithm settings a flag may set, new run or resumed: they change what is evaluated and
-# shipped, not what is learned, so switching them on resume keeps the run one run.
-ALGO_FLAGS = {"actor_ema": ("sac",)}
+# Algorithm settings a flag may set, new run or resumed. actor_ema changes what is evaluated
+# and shipped, not what is learned; the CAPS weights add an actor-loss term, a fine-tuning step
+# that command.txt and config.toml record (copy the run folder first to keep the original).
+ALGO_FLAGS = {
+    "actor_ema": ("sac",),
+    "caps_temporal": ("sac",),
+    "caps_spatial": ("sac",),
+    "caps_sigma": ("sac",),
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,6 +104,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="EMA",
         help="sac: evaluate and ship a Polyak-averaged actor (coefficient per update, e.g. "
         "0.001; 0: the online actor); a resumed run may switch it",
+    )
+    p.add_argument(
+        "--caps-temporal",
+        type=float,
+        metavar="W",
+        help="sac: CAPS temporal smoothness weight on the actor (new or resumed run)",
+    )
+    p.add_argument(
+        "--caps-spatial",
+        type=float,
+        metavar="W",
+        help="sac: CAPS spatial smoothness weight on the actor (new or resumed run)",
+    )
+    p.add_argument(
+        "--caps-sigma", type=float, metavar="S", help="sac: CAPS spatial noise (fraction of std)"
     )
     p.add_argument(
         "--help-config",

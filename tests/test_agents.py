@@ -328,3 +328,37 @@ def test_switching_the_averaged_actor_on_at_resume_starts_it_at_the_online_actor
         torch.equal(a, b)
         for a, b in zip(again.actor_avg.parameters(), again.actor.parameters(), strict=True)
     )
+
+
+def test_caps_regulariser_smooths_the_deterministic_actor_on_a_fixed_batch():
+    obs, act, rew, nxt, term = fixed_batch()
+
+    def roughness(agent):
+        with torch.no_grad():
+            mu, mu_next = agent.actor.deterministic(obs), agent.actor.deterministic(nxt)
+            return float((mu - mu_next).norm(dim=-1).mean())
+
+    plain = SAC(OBS, ACT, tiny_config("sac", policy_lr=1e-3), CPU, seed=0)
+    caps = SAC(OBS, ACT, tiny_config("sac", policy_lr=1e-3, caps_temporal=5.0), CPU, seed=0)
+    assert roughness(plain) == roughness(caps)  # same initial actor
+    for _ in range(60):
+        lp = plain.update(obs, act, rew, nxt, term)
+        lc = caps.update(obs, act, rew, nxt, term)
+    assert roughness(caps) < 0.5 * roughness(plain)
+    names = dict(zip(SAC.loss_names, range(len(SAC.loss_names)), strict=True))
+    smooth = names["losses/smoothness"]
+    assert float(lp[smooth]) == 0.0 and float(lc[smooth]) > 0.0
+    # The logged term is λ_T times the mean distance of the actor before its last step.
+    assert float(lc[smooth]) == pytest.approx(5.0 * roughness(caps), rel=0.5)
+
+
+def test_caps_spatial_term_is_zero_for_a_constant_actor_and_off_by_default():
+    agent = SAC(OBS, ACT, tiny_config("sac", caps_spatial=1.0, caps_sigma=0.5), CPU, seed=0)
+    obs, _, _, nxt, _ = fixed_batch()
+    with torch.no_grad():
+        assert float(agent._smoothness(obs, nxt)) > 0.0
+    with torch.no_grad():  # a network whose output ignores its input
+        agent.actor.mean.weight.zero_()
+    assert float(agent._smoothness(obs, nxt)) == pytest.approx(0.0, abs=1e-5)
+    off = SAC(OBS, ACT, tiny_config("sac"), CPU, seed=0)
+    assert float(off._smoothness(obs, nxt)) == 0.0

@@ -82,6 +82,7 @@ def test_cli_trains_each_algorithm_with_a_tiny_budget(algo, tmp_path):
             "losses/actor",
             "losses/alpha",
             "losses/entropy",
+            "losses/smoothness",
         } <= tags
     policy = load_policy(run_dir)
     a = policy(np.zeros(3, np.float32))
@@ -357,15 +358,20 @@ def test_resume_may_switch_on_the_averaged_actor_and_ships_it(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "algo, value, message",
-    [("ddpg", "0.01", "--actor-ema applies to \\['sac'\\]"), ("sac", "1.5", "actor_ema must be")],
+    "algo, flag, value, message",
+    [
+        ("ddpg", "--actor-ema", "0.01", "--actor-ema applies to \\['sac'\\]"),
+        ("sac", "--actor-ema", "1.5", "actor_ema must be"),
+        ("sac", "--caps-temporal", "-1", "caps_temporal must be >= 0"),
+        ("ppo", "--caps-spatial", "0.1", "--caps-spatial applies to"),
+    ],
 )
-def test_a_bad_actor_ema_flag_exits_2_naming_it(algo, value, message, tmp_path, capsys):
+def test_a_bad_algorithm_flag_exits_2_naming_it(algo, flag, value, message, tmp_path, capsys):
     import re
 
     from smasv_mj.train import main
 
     cfg = write_config(tmp_path, algo)
-    argv = ["--config", str(cfg), "--run-dir", str(tmp_path / "run"), "--actor-ema", value]
+    argv = ["--config", str(cfg), "--run-dir", str(tmp_path / "run"), flag, value]
     assert main(argv) == 2
     assert re.search(message, capsys.readouterr().err)

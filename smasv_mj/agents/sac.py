@@ -11,7 +11,13 @@
   policy files use while exploration and learning keep the online actor (Polyak & Juditsky
   1992 iterate averaging): its weights move by ``actor_ema`` toward the online actor's after
   every actor update, which damps the checkpoint-to-checkpoint swing of a deterministic
-  policy without touching what is learned.
+  policy without touching what is learned;
+- optionally (``caps_temporal`` / ``caps_spatial`` > 0) the CAPS smoothness regularisers of
+  Mysore et al. (2021), added to the actor loss on the deterministic action μ(s) = tanh(mean):
+  λ_T‖μ(s) − μ(s')‖ over each sampled transition and λ_S‖μ(s) − μ(s̃)‖ with
+  s̃ ~ N(s, (σ·std_batch)²) per observation dimension: a rudder command that flips sign
+  between 2 s decisions is averaged away by the steering gear's rate limit, so a dithering
+  policy holds course into an obstacle it has seen.
 
 Speed (CPU): both critics run as one stacked batched-matmul chain (networks.StackedCritic);
 the actor loss backpropagates through the critic with the critic's parameters frozen, so no
@@ -69,7 +75,20 @@ class SACConfig:
         "It does not change learning, so a resumed run may switch it (--actor-ema)",
     )
 
+    caps_temporal: float = field(
+        0.0, "CAPS weight λ_T on ‖μ(s) − μ(s')‖ in the actor loss (0: off, the paper's SAC)"
+    )
+    caps_spatial: float = field(
+        0.0, "CAPS weight λ_S on ‖μ(s) − μ(s̃)‖, s̃ a noisy copy of s (0: off)"
+    )
+    caps_sigma: float = field(
+        0.05, "CAPS spatial noise σ, a fraction of each observation dimension's batch std"
+    )
+
     def validate(self) -> None:
+        for name in ("caps_temporal", "caps_spatial"):
+            require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
+        require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         require(0.0 < self.gamma <= 1.0, f"gamma must be in (0, 1], got {self.gamma}")
         require(0.0 < self.tau <= 1.0, f"tau must be in (0, 1], got {self.tau}")
@@ -98,6 +117,7 @@ class SAC(Agent):
         "losses/actor",
         "losses/alpha",
         "losses/entropy",
+        "losses/smoothness",
         "losses/alpha_value",
         "losses/qf_values",
     )
@@ -179,8 +199,9 @@ class SAC(Agent):
             a, logp = self.actor.sample(obs, self.gen)
             q_pi = self.critic(obs, a).min(0).values
             actor_loss = (alpha * logp - q_pi).mean()
+            smooth = self._smoothness(obs, next_obs)
             self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
+            (actor_loss + smooth).backward()
             self.actor_opt.step()
             self.critic.requires_grad_(True)
             if self.actor_avg is not None:
@@ -195,9 +216,11 @@ class SAC(Agent):
                 self.alpha_opt.step()
             else:
                 alpha_loss = torch.zeros((), device=self.device)
-            actor_part = torch.stack([actor_loss.detach(), alpha_loss.detach(), -logp.mean()])
+            actor_part = torch.stack(
+                [actor_loss.detach(), alpha_loss.detach(), -logp.mean(), smooth.detach()]
+            )
         else:
-            actor_part = self._last_losses[2:5]
+            actor_part = self._last_losses[2:6]
 
         with torch.no_grad():
             torch._foreach_lerp_(self._target, self._online, c.tau)
@@ -206,6 +229,21 @@ class SAC(Agent):
             [qf_loss.detach(), actor_part, alpha.reshape(1), q[0].detach().mean().reshape(1)]
         )
         return self._last_losses
+
+    def _smoothness(self, obs: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """The CAPS term λ_T‖μ(s) − μ(s')‖ + λ_S‖μ(s) − μ(s̃)‖ (zero when both are off), one
+        batched actor pass over s, s' and s̃."""
+        c = self.config
+        if c.caps_temporal == 0 and c.caps_spatial == 0:
+            return torch.zeros((), device=obs.device)
+        noise = torch.randn(obs.shape, generator=self.gen, device=obs.device)
+        noisy = obs + noise * (c.caps_sigma * obs.std(0, keepdim=True))
+        mu, mu_next, mu_noisy = self.actor.deterministic(torch.cat([obs, next_obs, noisy])).chunk(3)
+
+        def dist(a, b):  # Euclidean, with a gradient at a == b
+            return ((a - b).pow(2).sum(-1) + 1e-12).sqrt().mean()
+
+        return c.caps_temporal * dist(mu, mu_next) + c.caps_spatial * dist(mu, mu_noisy)
 
     # --- checkpoint -------------------------------------------------------------------------
     def _modules(self):
