@@ -141,3 +141,20 @@ def test_evaluate_only_validates_a_snapshot_or_its_online_actor_and_writes_no_po
         export_main([str(tmp_path / "run"), "--out", str(out), "--seed-stream", "3"])
     with pytest.raises(SystemExit):
         export_main([str(tmp_path / "run"), "--out", str(out), "--online", "--evaluate-only"])
+
+
+def test_the_evaluation_measures_how_much_the_command_dithers():
+    from smasv_mj.agents.export import evaluate_policy
+
+    class Flip:
+        sign = 1.0
+
+        def __call__(self, obs):
+            self.sign = -self.sign
+            return np.array([self.sign], np.float32)
+
+    flipping = evaluate_policy(Flip(), "gym:Pendulum-v1", 1, seed=0)
+    steady = evaluate_policy(lambda obs: np.array([0.3], np.float32), "gym:Pendulum-v1", 1, 0)
+    assert flipping["command_change_mean"] == pytest.approx(1.0)  # full range every decision
+    assert steady["command_change_mean"] == 0.0
+    assert flipping["per_episode"][0]["command_change"] == pytest.approx(1.0)

@@ -88,8 +88,13 @@ def evaluate_policy(
         obs, _ = env.reset(seed=ep_seed)
         cylinders = _cylinders(env)
         total, n, done, info, closest = 0.0, 0, False, {}, float("inf")
+        change, last = 0.0, None
         while not done:
-            obs, r, term, trunc, info = env.step(policy(obs))
+            action = np.asarray(policy(obs), dtype=float)
+            if last is not None:
+                change += float(np.abs(action - last).sum()) / 2.0  # fraction of [-1, 1]
+            last = action
+            obs, r, term, trunc, info = env.step(action)
             total += float(r)
             n += 1
             done = term or trunc
@@ -110,6 +115,7 @@ def evaluate_policy(
                 "steps": n,
                 "return": total,
                 "closest_m": closest,
+                "command_change": change / max(n - 1, 1),
             }
         )
     stats = {
@@ -118,6 +124,9 @@ def evaluate_policy(
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),
         "length_mean": float(np.mean(lengths)),
+        # Mean |a_t - a_(t-1)| between decisions as a fraction of the action range: how much
+        # the command dithers (a steering gear's rate limit averages a flipping command away).
+        "command_change_mean": float(np.mean([e["command_change"] for e in per_episode])),
         "success_rate": float(np.mean(success)),
         "collision_rate": float(np.mean(collision)),
         "conditions": task_conditions(env),
@@ -266,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         print(
             f"success {stats['success_rate']:.1%}, collision {stats['collision_rate']:.1%}, "
-            f"return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}"
+            f"return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}; command change "
+            f"{stats['command_change_mean']:.1%} of the range per decision"
         )
         return 0
     reached = first_eval_reaching(args.run_dir, args.threshold)
@@ -300,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
         f"- success (goal reached without collision): {stats['success_rate']:.1%}",
         f"- collision (land, obstacle, ship, or leaving the chart): {stats['collision_rate']:.1%}",
         f"- return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}, "
-        f"length {stats['length_mean']:.0f} steps",
+        f"length {stats['length_mean']:.0f} steps; the command moves by "
+        f"{stats['command_change_mean']:.1%} of its range between decisions on average",
         *(
             [
                 "- closest approach to a cylinder (hull centre to edge) in successful episodes: "
