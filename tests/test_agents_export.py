@@ -158,3 +158,20 @@ def test_the_evaluation_measures_how_much_the_command_dithers():
     assert flipping["command_change_mean"] == pytest.approx(1.0)  # full range every decision
     assert steady["command_change_mean"] == 0.0
     assert flipping["per_episode"][0]["command_change"] == pytest.approx(1.0)
+
+
+def test_a_shipped_policy_file_alone_reproduces_its_card_evaluation(tmp_path):
+    _trained(tmp_path, total_steps=200, eval_every=0, seed=6)
+    out = tmp_path / "shipped.pt"
+    assert export_main([str(tmp_path / "run"), "--out", str(out), "--episodes", "2"]) == 0
+    shipped = torch.load(out, weights_only=True)
+    assert shipped["seed"] == 6 and shipped["task_options"] == {}
+    again = tmp_path / "again.json"
+    argv = ["--policy", str(out), "--evaluate-only", "--episodes", "2", "--json", str(again)]
+    assert export_main(argv) == 0
+    record = json.loads(again.read_text())
+    assert record["return_mean"] == shipped["evaluation"]["return_mean"]
+    assert record["seed_stream"] == 2
+    for bad in (["--policy", str(out)], [str(tmp_path / "run"), "--policy", str(out)], []):
+        with pytest.raises(SystemExit):
+            export_main([*bad, "--evaluate-only"] if bad != ["--policy", str(out)] else bad)

@@ -169,9 +169,60 @@ def machine() -> str:
     return f"{cpu} ({torch.get_num_threads()} torch threads{gpu}), {platform.platform()}"
 
 
+def _print_evaluation(title: str, stats: dict, per_episode: list[dict], eval_s: float) -> None:
+    print(
+        f"{title}: {stats['episodes']} episodes on seed stream {stats['seed_stream']} "
+        f"({eval_s:.0f} s)"
+    )
+    for e in per_episode:
+        print(
+            f"  episode {e['episode']:3d} seed {e['seed']:>10d}: {e['outcome']:9s} "
+            f"{e['steps']:5d} steps, closest {e['closest_m']:.0f} m"
+        )
+    print(
+        f"success {stats['success_rate']:.1%}, collision {stats['collision_rate']:.1%}, "
+        f"return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}; command change "
+        f"{stats['command_change_mean']:.1%} of the range per decision"
+    )
+
+
+def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
+    """``--policy``: the shipped file's own evaluation again, without its run folder."""
+    from smasv_mj.agents.policy import load_policy
+
+    if not args.evaluate_only or args.snapshot is not None or args.online:
+        p.error("--policy re-evaluates a policy file: use it with --evaluate-only only")
+    policy = load_policy(args.policy)
+    meta = policy.meta
+    if "seed" not in meta or not meta.get("task"):
+        p.error(f"{args.policy}: the policy file records no task and seed to evaluate on")
+    t0 = time.perf_counter()
+    stats = evaluate_policy(
+        policy,
+        meta["task"],
+        args.episodes,
+        int(meta["seed"]),
+        meta.get("task_options") or {},
+        args.seed_stream,
+    )
+    per_episode = stats.pop("per_episode")
+    if args.json is not None:
+        args.json.write_text(
+            json.dumps({"policy": str(args.policy), **stats, "per_episode": per_episode}, indent=1)
+            + "\n"
+        )
+    _print_evaluation(f"{args.policy}", stats, per_episode, time.perf_counter() - t0)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m smasv_mj.agents.export", description=__doc__)
-    p.add_argument("run_dir", type=Path)
+    p.add_argument("run_dir", type=Path, nargs="?")
+    p.add_argument(
+        "--policy",
+        help="instead of RUN_DIR: re-evaluate a shipped policy file ('pretrained' or a path) "
+        "on its task and seed, as its card did (with --evaluate-only)",
+    )
     p.add_argument("--out", type=Path, default=PRETRAINED_PATH)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--threshold", type=float, default=0.95, help="success rate to report")
@@ -224,6 +275,10 @@ def main(argv: list[str] | None = None) -> int:
             "--evaluate-only for another stream"
         )
     torch.set_num_threads(args.torch_threads)
+    if (args.policy is None) == (args.run_dir is None):
+        p.error("give one of RUN_DIR and --policy")
+    if args.policy is not None:
+        return _evaluate_policy_file(p, args)
     ckpt = load_checkpoint(args.run_dir)
     if args.snapshot is None:
         meta = policy_meta_from_checkpoint(ckpt)
@@ -264,24 +319,13 @@ def main(argv: list[str] | None = None) -> int:
             if args.snapshot is not None
             else f"last checkpoint (step {counters['global_step']})"
         )
-        print(
-            f"{args.run_dir}, {which}: {stats['episodes']} episodes on seed stream "
-            f"{args.seed_stream} ({eval_s:.0f} s)"
-        )
-        for e in per_episode:
-            print(
-                f"  episode {e['episode']:3d} seed {e['seed']:>10d}: {e['outcome']:9s} "
-                f"{e['steps']:5d} steps, closest {e['closest_m']:.0f} m"
-            )
-        print(
-            f"success {stats['success_rate']:.1%}, collision {stats['collision_rate']:.1%}, "
-            f"return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}; command change "
-            f"{stats['command_change_mean']:.1%} of the range per decision"
-        )
+        _print_evaluation(f"{args.run_dir}, {which}", stats, per_episode, eval_s)
         return 0
     reached = first_eval_reaching(args.run_dir, args.threshold)
     commands = (args.run_dir / "command.txt").read_text().strip().splitlines()
     meta["evaluation"] = stats
+    meta["seed"] = run["seed"]  # with task_options: what re-evaluating the file needs
+    meta["task_options"] = dict(task_options)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(meta, args.out)
     c = counters
@@ -330,6 +374,10 @@ def main(argv: list[str] | None = None) -> int:
         f"--episodes {args.episodes}"
         + (f" --snapshot {args.snapshot}" if args.snapshot is not None else "")
         + (" --online`" if args.online else "`"),
+        "",
+        "From the policy file alone (no run folder): `python -m smasv_mj.agents.export "
+        + ("--policy pretrained" if args.out == PRETRAINED_PATH else f"--policy {args.out}")
+        + " --evaluate-only`",
     ]
     if args.note:
         card += ["", "## Notes", "", *[f"- {line}" for line in args.note]]
