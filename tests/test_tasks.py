@@ -253,3 +253,21 @@ def test_proximity_observation_and_clearance_term_read_the_hull_gap():
     plain.physics.set_ship_state("own", ox, oy - ahead, 0.0, plain.physics.speed("own"))
     plain.step(np.zeros(1))
     assert plain.task.reward_terms["clearance"] == 0.0
+
+
+def test_target_distance_saturates_where_env_train_legs_end():
+    """A leg longer than any of env_train's reads as env_train's farthest target: the cap is
+    above every training episode's target distance (so training observations are unchanged)
+    and is what a 26+ km COLREG leg reads."""
+    from smasv_mj.tasks.navigation import TARGET_DISTANCE_CAP
+
+    env = smasv_mj.load("env_train", seed=3)
+    farthest = 0.0
+    for _ in range(40):
+        farthest = max(farthest, float(env.reset().observation["target"][0]))
+    assert 0.8 < farthest < TARGET_DISTANCE_CAP
+    long_leg = smasv_mj.load("env4_colregs", seed=0)
+    target = long_leg.reset().observation["target"]
+    d = np.hypot(*(long_leg.task.virtual_target() - long_leg.physics.position_xy("own")))
+    scale = long_leg.task.config.position_scale_m
+    assert d / scale > TARGET_DISTANCE_CAP and target[0] == TARGET_DISTANCE_CAP

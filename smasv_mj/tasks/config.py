@@ -11,7 +11,8 @@ from smasv_mj.units import nm_to_m
 OBSERVATION_VARIANTS = ("relative", "paper")
 """``paper``: exactly the paper's state [x_p, y_p, x_g, y_g, zeta_1..24] (eq. 20), positions
 scaled by ``position_scale_m``. ``relative``: translation- and rotation-invariant, what a
-navigator on the bridge sees: the virtual target in the body frame, the lidar (range over the
+navigator on the bridge sees: the virtual target in the body frame (distance over
+``position_scale_m``, saturated at ``navigation.TARGET_DISTANCE_CAP``), the lidar (range over the
 radar radius), the hull's proximity along each beam (``exp(-gap / L)``, gap = range less the
 hull's extent along the beam: the lidar's near field, where 0-100 m is 0-0.015 of the radar
 radius, spread over 1-0.42), the body-frame velocity, the rudder angle and the heading

@@ -57,6 +57,12 @@ SHIP_LENGTH_M = float(BEAM_HULL_EXTENT_M[0] + BEAM_HULL_EXTENT_M[len(BEAM_HULL_E
 PROXIMITY_SCALE_M = SHIP_LENGTH_M
 """Length scale of the ``proximity`` observation, one ship length: exp(-gap / L)."""
 
+TARGET_DISTANCE_CAP = 1.5
+"""Where the ``relative`` observation's target distance saturates, in ``position_scale_m``
+(radar radii, 3.5 nm): ``env_train``'s legs reach at most 1.41, so a longer leg (a sea area's,
+a COLREG scenario's 26+ km) reads as the farthest target training has seen rather than a value
+it never saw (it was 4.0 until 2026-12-15: the policy circled or left such legs)."""
+
 OUTCOMES = ("sailing", "arrived", "collision", "grounding", "left_chart")
 
 
@@ -410,7 +416,7 @@ class Navigation(base.Task):
         u, v, r = physics.nu(name)
         speed = self._plan(name).speed or 1.0
         obs["target"] = np.array(
-            [min(d / cfg.position_scale_m, 4.0), math.sin(-err), math.cos(err)]
+            [min(d / cfg.position_scale_m, TARGET_DISTANCE_CAP), math.sin(-err), math.cos(err)]
         )
         obs["lidar"] = lidar
         gap = np.maximum(ranges - BEAM_HULL_EXTENT_M, 0.0)
