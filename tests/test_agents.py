@@ -357,8 +357,7 @@ def test_caps_spatial_term_is_zero_for_a_constant_actor_and_off_by_default():
     obs, _, _, nxt, _ = fixed_batch()
     with torch.no_grad():
         assert float(agent._smoothness(obs, nxt)) > 0.0
-    with torch.no_grad():  # a network whose output ignores its input
-        agent.actor.mean.weight.zero_()
-    assert float(agent._smoothness(obs, nxt)) == pytest.approx(0.0, abs=1e-5)
-    off = SAC(OBS, ACT, tiny_config("sac"), CPU, seed=0)
-    assert float(off._smoothness(obs, nxt)) == 0.0
+        agent.actor.mean.weight.zero_()  # a network whose output ignores its input
+        assert float(agent._smoothness(obs, nxt)) == pytest.approx(0.0, abs=1e-5)
+        off = SAC(OBS, ACT, tiny_config("sac"), CPU, seed=0)
+        assert float(off._smoothness(obs, nxt)) == 0.0

@@ -104,13 +104,26 @@ def tb_tags(tb_dir: Path) -> set[str]:
     return set(acc.Tags()["scalars"])
 
 
-def test_budget_stop_then_resume_continues_step_counter_and_replay_memory(tmp_path):
+def tiny_sac_run(tmp_path: Path, steps: int = 300) -> Path:
+    """A finished tiny SAC run on Pendulum (no evaluations) in ``tmp_path / "run"``."""
     cfg = write_config(tmp_path, "sac")
     run_dir = tmp_path / "run"
     first = train(
-        "--config", str(cfg), "--total-steps", "300", "--eval-every", "0", "--run-dir", str(run_dir)
+        "--config",
+        str(cfg),
+        "--total-steps",
+        str(steps),
+        "--eval-every",
+        "0",
+        "--run-dir",
+        str(run_dir),
     )
     assert first.returncode == 0, first.stderr[-2000:]
+    return run_dir
+
+
+def test_budget_stop_then_resume_continues_step_counter_and_replay_memory(tmp_path):
+    run_dir = tiny_sac_run(tmp_path)
     c1 = load_checkpoint(run_dir)
     resumed = train("--resume", str(run_dir), "--total-steps", "700")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
@@ -335,12 +348,7 @@ def test_bad_task_options_exit_2_naming_them(task, options, message, tmp_path, c
 
 
 def test_resume_may_switch_on_the_averaged_actor_and_ships_it(tmp_path):
-    cfg = write_config(tmp_path, "sac")
-    run_dir = tmp_path / "run"
-    first = train(
-        "--config", str(cfg), "--total-steps", "300", "--eval-every", "0", "--run-dir", str(run_dir)
-    )
-    assert first.returncode == 0, first.stderr[-2000:]
+    run_dir = tiny_sac_run(tmp_path)
     assert "actor_avg" not in load_checkpoint(run_dir)["agent"]
     resumed = train("--resume", str(run_dir), "--total-steps", "500", "--actor-ema", "0.01")
     assert resumed.returncode == 0, resumed.stderr[-2000:]

@@ -169,6 +169,19 @@ def machine() -> str:
     return f"{cpu} ({torch.get_num_threads()} torch threads{gpu}), {platform.platform()}"
 
 
+def _timed_evaluation(json_path: Path | None, source: dict, *args) -> tuple[dict, list, float]:
+    """``evaluate_policy(*args)`` split into (rates, per-episode outcomes, seconds); with
+    ``json_path`` the whole evaluation, headed by ``source`` (what was evaluated), goes there."""
+    t0 = time.perf_counter()
+    stats = evaluate_policy(*args)
+    eval_s = time.perf_counter() - t0
+    per_episode = stats.pop("per_episode")
+    if json_path is not None:
+        record = {**source, **stats, "per_episode": per_episode}
+        json_path.write_text(json.dumps(record, indent=1) + "\n")
+    return stats, per_episode, eval_s
+
+
 def _print_evaluation(title: str, stats: dict, per_episode: list[dict], eval_s: float) -> None:
     print(
         f"{title}: {stats['episodes']} episodes on seed stream {stats['seed_stream']} "
@@ -196,8 +209,9 @@ def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
     meta = policy.meta
     if "seed" not in meta or not meta.get("task"):
         p.error(f"{args.policy}: the policy file records no task and seed to evaluate on")
-    t0 = time.perf_counter()
-    stats = evaluate_policy(
+    stats, per_episode, eval_s = _timed_evaluation(
+        args.json,
+        {"policy": str(args.policy)},
         policy,
         meta["task"],
         args.episodes,
@@ -205,13 +219,7 @@ def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
         meta.get("task_options") or {},
         args.seed_stream,
     )
-    per_episode = stats.pop("per_episode")
-    if args.json is not None:
-        args.json.write_text(
-            json.dumps({"policy": str(args.policy), **stats, "per_episode": per_episode}, indent=1)
-            + "\n"
-        )
-    _print_evaluation(f"{args.policy}", stats, per_episode, time.perf_counter() - t0)
+    _print_evaluation(str(args.policy), stats, per_episode, eval_s)
     return 0
 
 
@@ -288,7 +296,9 @@ def main(argv: list[str] | None = None) -> int:
         path = args.run_dir / "snapshots" / f"policy_{args.snapshot:09d}{suffix}.pt"
         if not path.exists():
             taken = sorted(
-                int(f.stem.split("_")[1]) for f in path.parent.glob(f"policy_*{suffix}.pt")
+                int(f.stem.split("_")[1])
+                for f in path.parent.glob("policy_*.pt")
+                if f.stem.endswith("_online") == args.online
             )
             kind = "online-actor snapshot" if args.online else "snapshot"
             p.error(f"no {kind} at step {args.snapshot} in {path.parent}; steps: {taken}")
@@ -297,22 +307,22 @@ def main(argv: list[str] | None = None) -> int:
         meta.pop("in_training_eval", None)
     run = ckpt["run_config"]
     task_options = run.get("task_options") or {}
-    t0 = time.perf_counter()
-    stats = evaluate_policy(
-        Policy(meta), run["task"], args.episodes, run["seed"], task_options, args.seed_stream
+    source = {
+        "run_dir": str(args.run_dir),
+        "snapshot": args.snapshot,
+        "online": args.online,
+        "global_step": counters["global_step"],
+    }
+    stats, per_episode, eval_s = _timed_evaluation(
+        args.json,
+        source,
+        Policy(meta),
+        run["task"],
+        args.episodes,
+        run["seed"],
+        task_options,
+        args.seed_stream,
     )
-    eval_s = time.perf_counter() - t0
-    per_episode = stats.pop("per_episode")
-    if args.json is not None:
-        record = {
-            "run_dir": str(args.run_dir),
-            "snapshot": args.snapshot,
-            "online": args.online,
-            "global_step": counters["global_step"],
-            **stats,
-            "per_episode": per_episode,
-        }
-        args.json.write_text(json.dumps(record, indent=1) + "\n")
     if args.evaluate_only:
         which = (
             f"snapshot {args.snapshot}" + (" (online actor)" if args.online else "")

@@ -145,6 +145,8 @@ class SAC(Agent):
         self._online = list(self.critic.parameters())
         self._target = list(self.critic_target.parameters())
         self._last_losses: torch.Tensor | None = None
+        self._caps_on = c.caps_temporal > 0 or c.caps_spatial > 0
+        self._zero = torch.zeros((), device=device)
         self.actor_avg = None
         if c.actor_ema > 0:
             self.actor_avg = copy.deepcopy(self.actor).requires_grad_(False)
@@ -199,9 +201,13 @@ class SAC(Agent):
             a, logp = self.actor.sample(obs, self.gen)
             q_pi = self.critic(obs, a).min(0).values
             actor_loss = (alpha * logp - q_pi).mean()
-            smooth = self._smoothness(obs, next_obs)
             self.actor_opt.zero_grad(set_to_none=True)
-            (actor_loss + smooth).backward()
+            if self._caps_on:
+                smooth = self._smoothness(obs, next_obs)
+                (actor_loss + smooth).backward()
+            else:  # the paper's SAC: nothing added on the hot path
+                smooth = self._zero
+                actor_loss.backward()
             self.actor_opt.step()
             self.critic.requires_grad_(True)
             if self.actor_avg is not None:
@@ -231,19 +237,22 @@ class SAC(Agent):
         return self._last_losses
 
     def _smoothness(self, obs: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
-        """The CAPS term λ_T‖μ(s) − μ(s')‖ + λ_S‖μ(s) − μ(s̃)‖ (zero when both are off), one
-        batched actor pass over s, s' and s̃."""
+        """The CAPS term λ_T‖μ(s) − μ(s')‖ + λ_S‖μ(s) − μ(s̃)‖, one batched actor pass over
+        s and whichever of s', s̃ its weights use (zero when both weights are 0)."""
         c = self.config
-        if c.caps_temporal == 0 and c.caps_spatial == 0:
-            return torch.zeros((), device=obs.device)
-        noise = torch.randn(obs.shape, generator=self.gen, device=obs.device)
-        noisy = obs + noise * (c.caps_sigma * obs.std(0, keepdim=True))
-        mu, mu_next, mu_noisy = self.actor.deterministic(torch.cat([obs, next_obs, noisy])).chunk(3)
+        batches = [obs]
+        if c.caps_temporal > 0:
+            batches.append(next_obs)
+        if c.caps_spatial > 0:
+            noise = torch.randn(obs.shape, generator=self.gen, device=obs.device)
+            batches.append(obs + noise * (c.caps_sigma * obs.std(0, keepdim=True)))
+        mu, *others = self.actor.deterministic(torch.cat(batches)).chunk(len(batches))
 
         def dist(a, b):  # Euclidean, with a gradient at a == b
             return ((a - b).pow(2).sum(-1) + 1e-12).sqrt().mean()
 
-        return c.caps_temporal * dist(mu, mu_next) + c.caps_spatial * dist(mu, mu_noisy)
+        weights = [w for w in (c.caps_temporal, c.caps_spatial) if w > 0]
+        return sum((w * dist(mu, o) for w, o in zip(weights, others, strict=True)), self._zero)
 
     # --- checkpoint -------------------------------------------------------------------------
     def _modules(self):
