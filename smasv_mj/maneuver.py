@@ -42,14 +42,19 @@ class Trial:
 
 
 def make_physics(params: HullParameters | None = None, dt_s: float = DEFAULT_DT_S):
-    """An open-water ShipPhysics with one hull ``own`` (no lidar: trials don't need it)."""
+    """An open-water ShipPhysics with one hull ``own`` (no lidar: trials don't need it).
+
+    Manoeuvring trials (IMO MSC.137(76)) are run at a fixed engine setting: the speed
+    controller is switched off (``speed_gain_per_s = 0``), so the thrust stays at the steady
+    thrust of the approach speed and the ship loses speed in the turn as on a real trial.
+    """
+    from smasv_mj.hydro import paper_hull
     from smasv_mj.sim import ShipPhysics
 
     physics = ShipPhysics.from_xml_string(
         single_hull_scene_xml("own", lidar=False, timestep_s=dt_s)
     )
-    if params is not None:
-        physics.set_hull_parameters(params)
+    physics.set_hull_parameters((params or paper_hull()).replace(speed_gain_per_s=0.0))
     return physics
 
 

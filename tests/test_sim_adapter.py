@@ -21,8 +21,9 @@ def _physics(**kw) -> ShipPhysics:
     return ShipPhysics.from_xml_string(single_hull_scene_xml(**kw))
 
 
-def _set_state(ph, name, x, y, psi, u, v, r, delta=0.0):
-    """Place a hull with Fossen nu = (u, v, r) and rudder angle delta."""
+def _set_state(ph, name, x, y, psi, u, v, r, delta=0.0, thrust=None):
+    """Place a hull with Fossen nu = (u, v, r), rudder angle delta and effective thrust
+    (default: the service thrust, commanded to hold the service speed)."""
     i = ph.model.ptr.jnt_qposadr[ph.model.ptr.body(f"{name}/hull").jntadr[0]]
     j = ph.model.ptr.jnt_dofadr[ph.model.ptr.body(f"{name}/hull").jntadr[0]]
     th = heading_to_yaw(psi)
@@ -32,6 +33,11 @@ def _set_state(ph, name, x, y, psi, u, v, r, delta=0.0):
     ph.data.qvel[j : j + 6] = (c * u + s * v, s * u - c * v, 0.0, 0.0, 0.0, -r)
     act = ph.model.ptr.actuator_actadr[ph.model.ptr.actuator(f"{name}/rudder").id]
     ph.data.act[act] = delta
+    p = ph.hull_parameters(name)
+    ph.data.act[ph.model.ptr.actuator_actadr[ph.model.ptr.actuator(f"{name}/thrust").id]] = (
+        p.thrust_N if thrust is None else thrust
+    )
+    ph.set_speed_command(name, p.service_speed_ms)
 
 
 def test_nu_rebuilt_from_free_joint_velocities():

@@ -85,15 +85,16 @@ def mass_matrix_inverse(p: HullParameters) -> np.ndarray:
     return inv
 
 
-def rudder_inflow(nu, p: HullParameters) -> tuple[float, float]:
+def rudder_inflow(nu, p: HullParameters, thrust_N: float | None = None) -> tuple[float, float]:
     """MMG effective inflow at the rudder ``(u_R, v_R)`` in m/s (Yasukawa eq. 35-39).
 
     The longitudinal inflow includes the propeller slipstream at the constant thrust; the
-    lateral inflow is flow-straightened: ``v_R = -gamma_R (v + l_R r)``.
+    lateral inflow is flow-straightened: ``v_R = -gamma_R (v + l_R r)``. ``thrust_N`` is the
+    effective thrust (default: the service thrust).
     """
     u, v, r = float(nu[0]), float(nu[1]), float(nu[2])
     u_p = max(0.0, (1.0 - p.wake_fraction) * u)
-    thrust = p.thrust_N / (1.0 - p.thrust_deduction)
+    thrust = (p.thrust_N if thrust_N is None else thrust_N) / (1.0 - p.thrust_deduction)
     # u_P sqrt(1 + 8 K_T / (pi J^2)) written without dividing by u_P (finite at u = 0).
     slip = math.sqrt(u_p * u_p + 8.0 * thrust / (math.pi * p.rho * p.propeller_diameter_m**2))
     wash = u_p + p.kappa * (slip - u_p)
@@ -102,9 +103,9 @@ def rudder_inflow(nu, p: HullParameters) -> tuple[float, float]:
     return u_r, v_r
 
 
-def rudder_force(nu, delta: float, p: HullParameters) -> np.ndarray:
+def rudder_force(nu, delta: float, p: HullParameters, thrust_N: float | None = None) -> np.ndarray:
     """Rudder forces ``[X_R, Y_R, N_R]`` (N, N, N m) at rudder angle ``delta`` (rad, +stbd)."""
-    u_r, v_r = rudder_inflow(nu, p)
+    u_r, v_r = rudder_inflow(nu, p, thrust_N)
     alpha = delta - math.atan2(v_r, u_r)
     f_n = 0.5 * p.rho * p.rudder_area_m2 * p.rudder_lift_slope * (u_r * u_r + v_r * v_r)
     f_n *= math.sin(alpha)
@@ -117,22 +118,22 @@ def rudder_force(nu, delta: float, p: HullParameters) -> np.ndarray:
     )
 
 
-def propulsion_force(nu, p: HullParameters) -> np.ndarray:
-    """Propeller ``[X_P, 0, 0]``: constant effective thrust (fixed rpm), N."""
-    return np.array([p.thrust_N, 0.0, 0.0])
+def propulsion_force(nu, p: HullParameters, thrust_N: float | None = None) -> np.ndarray:
+    """Propeller ``[X_P, 0, 0]``: the effective thrust (default the service thrust), N."""
+    return np.array([p.thrust_N if thrust_N is None else thrust_N, 0.0, 0.0])
 
 
-def tau(nu, delta: float, p: HullParameters) -> np.ndarray:
+def tau(nu, delta: float, p: HullParameters, thrust_N: float | None = None) -> np.ndarray:
     """Control forces ``[X, Y, N]``: propeller plus rudder (N, N, N m)."""
-    return propulsion_force(nu, p) + rudder_force(nu, delta, p)
+    return propulsion_force(nu, p, thrust_N) + rudder_force(nu, delta, p, thrust_N)
 
 
-def nu_dot(nu, delta: float, p: HullParameters) -> np.ndarray:
+def nu_dot(nu, delta: float, p: HullParameters, thrust_N: float | None = None) -> np.ndarray:
     """Body-frame acceleration ``M^-1 (tau - C(nu) nu - D(nu) nu)``, (m/s^2, m/s^2, rad/s^2)."""
     nu = np.asarray(nu, dtype=float)
     c = C_RB(nu, p) + C_A(nu, p)
     d = D_L(p) + D_NL(nu, p)
-    return mass_matrix_inverse(p) @ (tau(nu, delta, p) - c @ nu - d @ nu)
+    return mass_matrix_inverse(p) @ (tau(nu, delta, p, thrust_N) - c @ nu - d @ nu)
 
 
 def ship_rhs(eta, nu, delta: float, params: HullParameters) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from smasv_mj.units import RHO_SEA_WATER, deg_to_rad, kn_to_ms
+from smasv_mj.units import KNOT_MS, RHO_SEA_WATER, deg_to_rad, kn_to_ms
 
 KINEMATIC_VISCOSITY_SEA = 1.188e-6
 """Kinematic viscosity of sea water at 15 C (ITTC 2011), m^2/s."""
@@ -96,7 +96,9 @@ class HullParameters:
     """N_|r|r, N m s^2."""
     # Propulsion.
     thrust_N: float
-    """Effective propeller thrust (1 - t_P) T, constant (fixed rpm), N."""
+    """Effective propeller thrust (1 - t_P) T at the service speed on a straight course (it
+    balances the surge resistance there), N. Other commanded speeds scale it by the resistance
+    curve (``ScalarHull.steady_thrust``)."""
     thrust_deduction: float
     """Thrust deduction t_P (to recover the propeller thrust T for the slipstream)."""
     propeller_diameter_m: float
@@ -140,6 +142,16 @@ class HullParameters:
     """Transverse metacentric height GM_T, m."""
     gm_l_m: float
     """Longitudinal metacentric height GM_L, m."""
+    # Speed control (propulsion). Defaults: see assets/mjcf/smasv/README.md, "Propulsion".
+    max_speed_ms: float = 22.0 * KNOT_MS
+    """Speed the engine is rated for: the thrust limit is the steady thrust at this speed, m/s.
+    Every target ship uses this hull, so it must cover scenario speeds up to 20 kn."""
+    thrust_time_constant_s: float = 20.0
+    """Time constant of the engine/propeller response to a thrust demand, s."""
+    speed_gain_per_s: float = 1.0 / 60.0
+    """Proportional gain of the speed controller: thrust demand above the steady thrust per
+    m/s of speed error, in units of the surge mass (m - X_udot), 1/s. 0 = a fixed engine
+    setting (the IMO trials)."""
 
     def __post_init__(self):
         for f in fields(self):
@@ -163,6 +175,8 @@ class HullParameters:
             "waterplane_area_m2",
             "gm_t_m",
             "gm_l_m",
+            "max_speed_ms",
+            "thrust_time_constant_s",
         )
         for name in positive:
             if getattr(self, name) <= 0.0:
@@ -173,6 +187,15 @@ class HullParameters:
             raise ValueError(
                 f"HullParameters.Y_rdot ({self.Y_rdot}) must equal N_vdot ({self.N_vdot}): "
                 "the added-mass matrix M_A of an ideal fluid is symmetric"
+            )
+        if self.speed_gain_per_s < 0.0:
+            raise ValueError(
+                f"HullParameters.speed_gain_per_s must be >= 0, got {self.speed_gain_per_s!r}"
+            )
+        if self.max_speed_ms < self.service_speed_ms:
+            raise ValueError(
+                f"HullParameters.max_speed_ms ({self.max_speed_ms}) must be >= the service "
+                f"speed ({self.service_speed_ms})"
             )
         if not 0.0 <= self.thrust_deduction < 1.0 or not 0.0 <= self.wake_fraction < 1.0:
             raise ValueError("HullParameters.thrust_deduction and wake_fraction must be in [0, 1)")

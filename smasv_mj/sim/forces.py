@@ -49,6 +49,9 @@ class _Hull:
     act: int
     ctrl_cmd: int
     ctrl_rate: int
+    act_thrust: int
+    ctrl_speed: int
+    ctrl_thrust: int
     body: int
     model: ScalarHull
     z0: float
@@ -125,6 +128,10 @@ class HydroForces:
         cmd_id = _id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}/rudder_cmd")
         if model.actuator_actadr[act_id] < 0:
             raise ValueError(f"{name}/rudder must be an actuator with a state (dyntype integrator)")
+        thrust_id = _id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}/thrust")
+        speed_id = _id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}/speed_cmd")
+        if model.actuator_actadr[thrust_id] < 0:
+            raise ValueError(f"{name}/thrust must be an actuator with a state (dyntype integrator)")
         ixx, iyy = float(model.body_inertia[body][0]), float(model.body_inertia[body][1])
         rho_g = p.rho * GRAVITY
         volume = mass / p.rho
@@ -139,6 +146,9 @@ class HydroForces:
             act=int(model.actuator_actadr[act_id]),
             ctrl_cmd=int(cmd_id),
             ctrl_rate=int(act_id),
+            act_thrust=int(model.actuator_actadr[thrust_id]),
+            ctrl_speed=int(speed_id),
+            ctrl_thrust=int(thrust_id),
             body=int(body),
             model=ScalarHull(p),
             z0=float(model.qpos0[model.jnt_qposadr[jnt] + 2]),
@@ -160,6 +170,13 @@ class HydroForces:
         for h in self._hulls:
             if h.name == name:
                 return h.model.params
+        raise KeyError(name)
+
+    def steady_thrust(self, name: str, speed_ms: float) -> float:
+        """Effective thrust that holds ``speed_ms`` straight ahead for ship ``name``, N."""
+        for h in self._hulls:
+            if h.name == name:
+                return h.model.steady_thrust(speed_ms)
         raise KeyError(name)
 
     def __call__(self, m, d) -> None:
@@ -192,8 +209,11 @@ class HydroForces:
             rate = (cmd - delta) / p.rudder_time_constant_s
             rmax = p.rudder_rate_rad_s
             ctrl[h.ctrl_rate] = rmax if rate > rmax else (-rmax if rate < -rmax else rate)
+            # Propulsion: speed controller + engine; MuJoCo integrates the thrust in act.
+            thrust = act[h.act_thrust]
+            ctrl[h.ctrl_thrust] = hm.thrust_rate(u, thrust, ctrl[h.ctrl_speed])
             # Fossen: tau_RB = M_RB M^-1 f + C_RB nu (module docstring).
-            fx, fy, fn = hm.net_force(u, v, r, delta)
+            fx, fy, fn = hm.net_force(u, v, r, delta, thrust)
             (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = hm.K
             m, xg = hm.m, hm.xg
             X = k00 * fx + k01 * fy + k02 * fn - m * (xg * r + v) * r

@@ -3,7 +3,10 @@
 Tasks use only these accessors, never raw ``qpos``/``sensordata``. All per-hull state lives
 in mjData: the actual rudder angle is ``act[{name}/rudder]`` (part of dm_control's physics
 state, so ``get_state``/``set_state`` round-trip it; ``mj_resetData`` zeroes it), the rudder
-command is ``ctrl[{name}/rudder_cmd]`` (an input: reset zeroes it too).
+command is ``ctrl[{name}/rudder_cmd]`` (an input: reset zeroes it too). Propulsion the same
+way: the commanded speed through the water is ``ctrl[{name}/speed_cmd]`` and the effective
+propeller thrust ``act[{name}/thrust]``; :meth:`ShipPhysics.set_pose` sets both for the speed
+it gives the ship, so a posed ship holds that speed until told otherwise.
 
 The hydrodynamics callback is installed only around :meth:`ShipPhysics.step` and uses
 ``mj_step`` directly (dm_control's ``legacy_step`` would run the callback at the end of the
@@ -97,6 +100,8 @@ class ShipPhysics(engine.Physics):
                 int(self.model.ptr.actuator(f"{name}/rudder_cmd").id),
                 sensor_adr,
                 cutoff,
+                int(self.model.ptr.actuator(f"{name}/speed_cmd").id),
+                int(self.model.ptr.actuator_actadr[self.model.ptr.actuator(f"{name}/thrust").id]),
             )
 
     def set_hull_parameters(self, params: HullParameters | dict[str, HullParameters]) -> None:
@@ -175,6 +180,21 @@ class ShipPhysics(engine.Physics):
         lim = self._hydro.params(name).max_rudder_rad
         self.data.ctrl[self._index[name][3]] = min(lim, max(-lim, float(delta_rad)))
 
+    def speed_command(self, name: str) -> float:
+        """Commanded speed through the water, m/s, as last set."""
+        return float(self.data.ctrl[self._index[name][6]])
+
+    def set_speed_command(self, name: str, speed_ms: float) -> None:
+        """Command a speed through the water (m/s, >= 0); the speed controller and the engine
+        follow it (``HullParameters`` speed-control fields)."""
+        if not math.isfinite(speed_ms) or speed_ms < 0.0:
+            raise ValueError(f"speed command must be finite and >= 0, got {speed_ms!r}")
+        self.data.ctrl[self._index[name][6]] = float(speed_ms)
+
+    def thrust(self, name: str) -> float:
+        """Effective propeller thrust, N."""
+        return float(self.data.act[self._index[name][7]])
+
     def lidar_range_m(self, name: str) -> float:
         """Range limit of the ship's rangefinders (radar radius), m."""
         return self._index[name][5]
@@ -191,8 +211,11 @@ class ShipPhysics(engine.Physics):
     def set_pose(
         self, name: str, x_m: float, y_m: float, heading_rad: float, speed_ms: float = 0.0
     ) -> None:
-        """Place ship ``name`` (world ENU metres, NED heading) at surge speed, yaw rate 0."""
+        """Place ship ``name`` (world ENU metres, NED heading) at surge speed, yaw rate 0,
+        commanded to hold that speed with the engine at its steady thrust for it."""
         i, j = self._index[name][0], self._index[name][1]
+        self.set_speed_command(name, speed_ms)
+        self.data.act[self._index[name][7]] = self._hydro.steady_thrust(name, speed_ms)
         theta = math.pi / 2 - heading_rad
         q = self.data.qpos
         q[i], q[i + 1] = x_m, y_m

@@ -64,6 +64,13 @@
     <general name="rudder" joint="root" gear="0 0 0 0 0 0" dyntype="integrator"
              ctrllimited="true" ctrlrange="-0.0436332313 0.0436332313" actlimited="true"
              actrange="-0.610865238 0.610865238" gainprm="0" biasprm="0"/>
+    <!-- Propulsion state, the same way: ctrl[speed_cmd] = commanded speed through the water
+         (m/s); act[thrust] = effective propeller thrust (N), integrated from ctrl[thrust]
+         (N/s) that the callback writes (speed controller + engine response). -->
+    <general name="speed_cmd" joint="root" gear="0 0 0 0 0 0" ctrllimited="false"
+             gainprm="0" biasprm="0"/>
+    <general name="thrust" joint="root" gear="0 0 0 0 0 0" dyntype="integrator"
+             ctrllimited="false" actlimited="false" gainprm="0" biasprm="0"/>
   </actuator>
   <sensor>
     <!-- cutoff = radar radius 3.5 nm = 6482 m (paper Table 3); hull.py can change it -->
