@@ -28,12 +28,22 @@ import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon, box
 
+from smasv_mj.inputs import InputError
+
 MAX_GRID_CELLS = 64_000_000
 """Memory guard: the largest grid a chart may have (64 M cells: 64 MB as uint8, and the
 planner's float32 distance transform and A* arrays take about 16 bytes a cell more)."""
 
+MIN_GRID_SIDE = 4
+"""Degeneracy guard: a grid needs at least this many cells along each side (a 1 x 1 grid
+puts start and goal in one cell and plans a 0 m route)."""
 
-class ChartError(ValueError):
+MAX_EXTENT_M = 2.0e7
+"""Largest chart side and largest |coordinate|, metres (half the Earth's circumference):
+beyond it a number is a typo or an overflow, not a sea area."""
+
+
+class ChartError(InputError):
     """A chart could not be built or read; the message says which input and why."""
 
 
@@ -75,15 +85,28 @@ def check_grid_size(width_m: float, height_m: float, cell_m: float) -> tuple[int
     """Shape (ny, nx) of a grid over a width x height box, or ChartError if absurd."""
     if not np.isfinite(cell_m) or cell_m <= 0:
         raise ChartError(f"cell size must be a positive number of metres, got {cell_m!r}")
-    if not (width_m > 0 and height_m > 0):
-        raise ChartError(f"chart extent must be positive, got {width_m} m x {height_m} m")
-    nx = int(np.ceil(width_m / cell_m - 1e-9))
-    ny = int(np.ceil(height_m / cell_m - 1e-9))
-    if nx * ny > MAX_GRID_CELLS:
+    if not (0 < width_m <= MAX_EXTENT_M and 0 < height_m <= MAX_EXTENT_M):
+        raise ChartError(
+            f"chart extent must be positive and at most {MAX_EXTENT_M:g} m a side, got "
+            f"{width_m} m x {height_m} m"
+        )
+    fx, fy = width_m / cell_m, height_m / cell_m
+    if fx * fy > MAX_GRID_CELLS:
+        nx = ny = None
+    else:
+        nx = int(np.ceil(fx - 1e-9))
+        ny = int(np.ceil(fy - 1e-9))
+    if nx is not None and min(nx, ny) < MIN_GRID_SIDE:
+        raise ChartError(
+            f"a {cell_m:g} m cell over {width_m:.0f} m x {height_m:.0f} m gives a {ny} x {nx} "
+            f"grid; each side needs at least {MIN_GRID_SIDE} cells, so the cell must be at most "
+            f"{min(width_m, height_m) / MIN_GRID_SIDE:.4g} m"
+        )
+    if nx is None or nx * ny > MAX_GRID_CELLS:
         suggestion = np.sqrt(width_m * height_m / MAX_GRID_CELLS)
         raise ChartError(
             f"a {cell_m:g} m cell over {width_m / 1000:.1f} km x {height_m / 1000:.1f} km "
-            f"gives {ny} x {nx} = {nx * ny:,} cells, above the limit of "
+            f"gives {fy:.3g} x {fx:.3g} = {fx * fy:.3g} cells, above the limit of "
             f"{MAX_GRID_CELLS:,}; use a cell of at least {suggestion:.0f} m"
         )
     return ny, nx
@@ -173,6 +196,10 @@ class Chart:
     ) -> Chart:
         """Rasterise ``forbidden`` (and stamp the hazards) over ``bounds_xy``."""
         xmin, ymin, xmax, ymax = (float(v) for v in bounds_xy)
+        if not all(abs(v) <= MAX_EXTENT_M for v in (xmin, ymin, xmax, ymax)):
+            raise ChartError(
+                f"chart {name!r}: bounds {bounds_xy} must be finite and within +-{MAX_EXTENT_M:g} m"
+            )
         ny, nx = check_grid_size(xmax - xmin, ymax - ymin, cell_m)
         frame = box(xmin, ymin, xmin + nx * cell_m, ymin + ny * cell_m)
         forbidden = shapely.make_valid(forbidden).intersection(frame)
@@ -181,9 +208,27 @@ class Chart:
         grid = filled | edge & _touches(forbidden, (xmin, ymin), cell_m, edge)
         hazards = list(hazards)
         for h in hazards:
+            if not (
+                0 < h.radius_m <= MAX_EXTENT_M
+                and abs(h.x_m) <= MAX_EXTENT_M
+                and abs(h.y_m) <= MAX_EXTENT_M
+            ):
+                raise ChartError(
+                    f"chart {name!r}: hazard {h.name or h.kind!r} at ({h.x_m}, {h.y_m}) m, "
+                    f"radius {h.radius_m} m: needs finite coordinates within +-{MAX_EXTENT_M:g} m "
+                    "and a radius in (0, that]"
+                )
             c = (h.x_m - xmin) / cell_m - 0.5
             r = (h.y_m - ymin) / cell_m - 0.5
             rad = max(h.radius_m / cell_m, 0.5)
+            if c + rad < -1 or r + rad < -1 or c - rad > nx + 1 or r - rad > ny + 1:
+                continue  # wholly off the grid: nothing to stamp
+            if rad > 4.0 * (nx + ny) or max(abs(c), abs(r)) > 4.0 * (nx + ny):
+                # OpenCV takes int32 pixel coordinates (<< 8 for the sub-pixel shift): a disc
+                # far bigger than the grid is stamped by distance instead.
+                rows, cols = np.ogrid[:ny, :nx]
+                grid[(cols - c) ** 2 + (rows - r) ** 2 <= rad**2] = 1
+                continue
             cv2.circle(
                 grid,
                 (int(round(c * 256)), int(round(r * 256))),

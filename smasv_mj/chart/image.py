@@ -14,18 +14,99 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from smasv_mj.chart.core import Chart, ChartError
+from smasv_mj.chart.core import MAX_GRID_CELLS, Chart, ChartError
+from smasv_mj.inputs import check_regular_file, read_bytes
+
+MAX_IMAGE_BYTES = 512 * 1024 * 1024
+"""Largest chart image file read, bytes."""
+
+
+def image_size(head: bytes) -> tuple[str, int, int] | None:
+    """(format, width, height) from the first bytes of a PNG, JPEG, BMP or TIFF file, read
+    without decoding it; None for any other format. Raises ValueError on a damaged header."""
+    if head[:8] == b"\x89PNG\r\n\x1a\n":
+        if len(head) < 24 or head[12:16] != b"IHDR":
+            raise ValueError("PNG without an IHDR header")
+        return "PNG", int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    if head[:2] == b"BM":
+        if len(head) < 26:
+            raise ValueError("BMP header truncated")
+        w = int.from_bytes(head[18:22], "little", signed=True)
+        h = int.from_bytes(head[22:26], "little", signed=True)
+        return "BMP", abs(w), abs(h)
+    if head[:2] == b"\xff\xd8":
+        i = 2
+        while i + 9 <= len(head):
+            if head[i] != 0xFF:
+                raise ValueError(f"JPEG marker expected at byte {i}")
+            marker = head[i + 1]
+            if marker == 0xFF:  # fill byte
+                i += 1
+                continue
+            if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+                i += 2
+                continue
+            seg = int.from_bytes(head[i + 2 : i + 4], "big")
+            if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+                h = int.from_bytes(head[i + 5 : i + 7], "big")
+                w = int.from_bytes(head[i + 7 : i + 9], "big")
+                return "JPEG", w, h
+            if seg < 2:
+                raise ValueError(f"JPEG segment of length {seg} at byte {i}")
+            i += 2 + seg
+        raise ValueError("JPEG without a frame header in its first bytes")
+    if head[:4] in (b"II*\x00", b"MM\x00*"):
+        order = "little" if head[:2] == b"II" else "big"
+
+        def u(off, n):
+            if off + n > len(head):
+                raise ValueError("TIFF header truncated")
+            return int.from_bytes(head[off : off + n], order)
+
+        ifd = u(4, 4)
+        dims = {}
+        for k in range(u(ifd, 2)):
+            e = ifd + 2 + 12 * k
+            tag, typ = u(e, 2), u(e + 2, 2)
+            if tag in (256, 257):
+                dims[tag] = u(e + 8, 2) if typ == 3 else u(e + 8, 4)
+        if 256 not in dims or 257 not in dims:
+            raise ValueError("TIFF without ImageWidth/ImageLength")
+        return "TIFF", dims[256], dims[257]
+    return None
 
 
 def _read_gray(path: Path) -> np.ndarray:
-    if not path.exists():
-        raise ChartError(f"chart image not found: {path}")
-    data = path.read_bytes()
-    if not data:
+    size = check_regular_file(path, "chart image", ChartError, max_bytes=MAX_IMAGE_BYTES)
+    if size == 0:
         raise ChartError(f"chart image {path} is empty (0 bytes)")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 20)  # the header only: sizes are checked before decoding
+    except OSError as exc:
+        raise ChartError(f"{path}: cannot read the chart image: {exc.strerror or exc}") from None
+    try:
+        info = image_size(head)
+    except ValueError as exc:
+        raise ChartError(f"{path} is not an image OpenCV can decode: {exc}") from None
+    if info is None:
+        raise ChartError(
+            f"{path} is not an image OpenCV can decode here: PNG, JPEG, BMP or TIFF expected"
+        )
+    fmt, w, h = info
+    if w < 1 or h < 1 or w * h > MAX_GRID_CELLS:
+        raise ChartError(
+            f"{path}: a {w} x {h} px {fmt} gives {w * h:,} cells; allowed 1 to "
+            f"{MAX_GRID_CELLS:,} (one cell a pixel)"
+        )
+    data = read_bytes(path, "chart image", ChartError, max_bytes=MAX_IMAGE_BYTES)
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     if img is None or img.size == 0:
         raise ChartError(f"{path} is not an image OpenCV can decode (PNG, JPEG, ...)")
+    if img.shape != (h, w):
+        raise ChartError(
+            f"{path}: decoded as {img.shape[1]} x {img.shape[0]} px, its header says {w} x {h}"
+        )
     return img
 
 
@@ -88,8 +169,10 @@ def from_image(
 ) -> Chart:
     """A Chart from a chart image: one grid cell per pixel, ``metres_per_pixel`` wide."""
     path = Path(path)
-    if not (np.isfinite(metres_per_pixel) and metres_per_pixel > 0):
-        raise ChartError(f"metres_per_pixel must be positive, got {metres_per_pixel!r}")
+    if not (np.isfinite(metres_per_pixel) and 0 < metres_per_pixel <= 1.0e5):
+        raise ChartError(
+            f"{path}: metres_per_pixel must be in (0, 1e5] m, got {metres_per_pixel!r}"
+        )
     gray = _read_gray(path)
     land_top_down = threshold(
         gray, level=threshold_level, land_is_dark=land_is_dark, clean_px=clean_px

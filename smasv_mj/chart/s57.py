@@ -33,6 +33,7 @@ from shapely.geometry import Point, box
 
 from smasv_mj.chart.core import Chart, ChartError, PointHazard
 from smasv_mj.chart.georef import TransverseMercator
+from smasv_mj.inputs import check_regular_file
 
 DRAFT_M = 5.4
 """The paper's hull draft, m."""
@@ -71,12 +72,13 @@ def _check_file(path: Path) -> None:
         if not cells:
             raise ChartError(f"no S-57 base cell (*.000) in {path}")
         return
-    size = path.stat().st_size
+    size = check_regular_file(path, "S-57 cell", ChartError, max_bytes=1 << 30)
     if size < 24:
         raise ChartError(
             f"{path} is not an S-57 cell: {size} bytes, too short for an ISO 8211 leader"
         )
-    head = path.read_bytes()[:24]
+    with open(path, "rb") as fh:
+        head = fh.read(24)
     try:
         rec_len = int(head[:5])
     except ValueError:
