@@ -345,8 +345,7 @@ def test_caps_regulariser_smooths_the_deterministic_actor_on_a_fixed_batch():
         lp = plain.update(obs, act, rew, nxt, term)
         lc = caps.update(obs, act, rew, nxt, term)
     assert roughness(caps) < 0.5 * roughness(plain)
-    names = dict(zip(SAC.loss_names, range(len(SAC.loss_names)), strict=True))
-    smooth = names["losses/smoothness"]
+    smooth = "losses/smoothness"
     assert float(lp[smooth]) == 0.0 and float(lc[smooth]) > 0.0
     # The logged term is λ_T times the mean distance of the actor before its last step.
     assert float(lc[smooth]) == pytest.approx(5.0 * roughness(caps), rel=0.5)

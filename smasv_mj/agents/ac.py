@@ -41,7 +41,6 @@ class ACConfig:
 
 class AC(Agent):
     name = "ac"
-    loss_names = ("losses/actor", "losses/value", "losses/entropy")
 
     def __init__(self, obs_dim, act_dim, config: ACConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
@@ -87,7 +86,11 @@ class AC(Agent):
         self.actor_opt.step()
         self.env_steps += 1
         self.updates += 1
-        return torch.stack([actor_loss.detach(), v_loss.detach(), entropy.detach()])
+        return {
+            "losses/actor": actor_loss.detach(),
+            "losses/value": v_loss.detach(),
+            "losses/entropy": entropy.detach(),
+        }
 
     def _modules(self):
         return {

@@ -2,7 +2,8 @@
 
 Per environment step the loop calls ``explore(obs)`` for an action, steps the environment, and
 hands the transition to ``observe(...)``; the agent decides when to learn (every step for SAC,
-DDPG and one-step AC, once per rollout for PPO) and returns the losses of that update, or None.
+DDPG and one-step AC, once per rollout for PPO) and returns the losses of that update by name
+(TensorBoard tags such as ``losses/qf1``, scalar tensors), or None.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from smasv_mj.agents.common import np_rng_state, set_np_rng_state
 
 class Agent:
     name: str = ""
-    loss_names: tuple[str, ...] = ()  # order of the loss tensor that observe() returns
 
     def __init__(self, obs_dim: int, act_dim: int, config, device: torch.device, seed: int):
         self.obs_dim = int(obs_dim)
@@ -54,8 +54,11 @@ class Agent:
         """The loop abandons the current episode (after a resume): on-policy agents close
         their rollout there; replay-based agents need nothing."""
 
-    def loss_dict(self, losses: torch.Tensor) -> dict[str, float]:
-        return dict(zip(self.loss_names, losses.tolist(), strict=True))
+    @staticmethod
+    def loss_dict(losses: dict[str, torch.Tensor]) -> dict[str, float]:
+        """The named losses (on one device) as floats, read in one transfer."""
+        values = torch.stack([v.reshape(()) for v in losses.values()]).tolist()
+        return dict(zip(losses, values, strict=True))
 
     def normalize_obs(self, obs: torch.Tensor) -> torch.Tensor:
         return obs

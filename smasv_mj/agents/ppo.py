@@ -82,14 +82,6 @@ class PPOImprovedConfig(PPOConfig):
 
 class PPO(Agent):
     name = "ppo"
-    loss_names = (
-        "losses/policy",
-        "losses/value",
-        "losses/entropy",
-        "losses/approx_kl",
-        "losses/clipfrac",
-        "charts/learning_rate",
-    )
 
     def __init__(self, obs_dim, act_dim, config: PPOConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
@@ -186,7 +178,7 @@ class PPO(Agent):
         self.ret = 0.0
 
     # --- learning ---------------------------------------------------------------------------
-    def update(self) -> torch.Tensor:
+    def update(self) -> dict[str, torch.Tensor]:
         c = self.config
         n = c.n_steps
         next_value = 0.0 if self.last_done else self._value(self._norm_np(self.last_next_obs))
@@ -248,8 +240,10 @@ class PPO(Agent):
                     clipfrac = ((ratio - 1).abs() > c.clip_coef).float().mean()
                     stats.append(torch.stack([pg_loss, v_loss, entropy, kl, clipfrac]))
         self.pos = 0
-        out = torch.stack(stats).mean(0).cpu()
-        return torch.cat([out, torch.tensor([lr])])
+        means = torch.stack(stats).mean(0).cpu()
+        names = ("policy", "value", "entropy", "approx_kl", "clipfrac")
+        losses = {f"losses/{name}": m for name, m in zip(names, means, strict=True)}
+        return {**losses, "charts/learning_rate": torch.tensor(lr)}
 
     # --- checkpoint -------------------------------------------------------------------------
     def _modules(self):

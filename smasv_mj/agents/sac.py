@@ -22,7 +22,7 @@
 Speed (CPU): both critics run as one stacked batched-matmul chain (networks.StackedCritic);
 the actor loss backpropagates through the critic with the critic's parameters frozen, so no
 critic weight gradients are computed there; the target is computed under no_grad; Adam uses
-the fused kernel; Polyak averaging is one foreach lerp; losses stay tensors until logged.
+the fused kernel; Polyak averaging lerps in place; losses stay tensors until logged.
 """
 
 from __future__ import annotations
@@ -33,30 +33,14 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from smasv_mj.agents.base import Agent
-from smasv_mj.agents.buffer import ReplayBuffer
-from smasv_mj.agents.common import field, require, require_reward_scale
+from smasv_mj.agents.common import field, require
 from smasv_mj.agents.networks import SquashedGaussianActor, StackedCritic, make_optimizer
+from smasv_mj.agents.off_policy import OffPolicyAgent, OffPolicyConfig, polyak_update
 
 
 @dataclass
-class SACConfig:
-    gamma: float = field(0.99, "discount factor γ (Table 3)")
-    tau: float = field(0.005, "Polyak coefficient: target ← τ·online + (1−τ)·target")
-    q_lr: float = field(3e-4, "learning rate of Q1 and Q2 (Table 3 v_lr, q_soft_lr)")
-    policy_lr: float = field(3e-4, "learning rate of the actor (Table 3 p_lr)")
+class SACConfig(OffPolicyConfig):
     alpha_lr: float = field(3e-4, "learning rate of log α")
-    optimizer: str = field("adam", "'adam', or 'rmsprop' (with momentum, as the paper says)")
-    rmsprop_momentum: float = field(0.9, "momentum of RMSprop when optimizer = 'rmsprop'")
-    actor_hidden: tuple[int, ...] = field((256, 256), "actor hidden layer widths (paper 2×256)")
-    critic_hidden: tuple[int, ...] = field(
-        (256, 256, 256, 256), "hidden layer widths of each critic (paper 4×256)"
-    )
-    batch_size: int = field(256, "minibatch size of each update")
-    buffer_size: int = field(1_000_000, "replay memory capacity, in transitions")
-    learning_starts: int = field(5000, "uniformly random warm-up steps before learning")
-    updates_per_step: int = field(1, "gradient updates per environment step")
-    policy_frequency: int = field(1, "actor and α update every this many critic updates")
     autotune: bool = field(True, "learn α automatically; false: α fixed at alpha")
     alpha: float = field(0.2, "initial (autotune) or fixed temperature α")
     target_entropy: float = field(
@@ -86,46 +70,21 @@ class SACConfig:
     )
 
     def validate(self) -> None:
+        super().validate()
         for name in ("caps_temporal", "caps_spatial"):
             require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
         require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
-        require(0.0 < self.gamma <= 1.0, f"gamma must be in (0, 1], got {self.gamma}")
-        require(0.0 < self.tau <= 1.0, f"tau must be in (0, 1], got {self.tau}")
-        for name in ("q_lr", "policy_lr", "alpha_lr", "alpha"):
+        for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
-        require(self.optimizer in ("adam", "rmsprop"), "optimizer must be 'adam' or 'rmsprop'")
-        require(0.0 <= self.rmsprop_momentum < 1.0, "rmsprop_momentum must be in [0, 1)")
-        require(all(w > 0 for w in self.actor_hidden), "actor_hidden widths must be > 0")
-        require(
-            len(self.critic_hidden) > 0 and all(w > 0 for w in self.critic_hidden),
-            "critic_hidden needs at least one width > 0",
-        )
-        require(self.batch_size > 0, "batch_size must be > 0")
-        require(self.buffer_size >= self.batch_size, "buffer_size must be >= batch_size")
-        require(self.learning_starts >= 0, "learning_starts must be >= 0")
-        require(self.updates_per_step >= 1, "updates_per_step must be >= 1")
-        require(self.policy_frequency >= 1, "policy_frequency must be >= 1")
-        require_reward_scale(self.reward_scale)
 
 
-class SAC(Agent):
+class SAC(OffPolicyAgent):
     name = "sac"
-    loss_names = (
-        "losses/qf1",
-        "losses/qf2",
-        "losses/actor",
-        "losses/alpha",
-        "losses/entropy",
-        "losses/smoothness",
-        "losses/alpha_value",
-        "losses/qf_values",
-    )
 
     def __init__(self, obs_dim, act_dim, config: SACConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
         c = config
-        torch.manual_seed(seed)
         self.actor = SquashedGaussianActor(obs_dim, act_dim, tuple(c.actor_hidden)).to(device)
         self.critic = StackedCritic(obs_dim, act_dim, tuple(c.critic_hidden), n=2).to(device)
         self.critic_target = StackedCritic(obs_dim, act_dim, tuple(c.critic_hidden), n=2).to(device)
@@ -141,10 +100,11 @@ class SAC(Agent):
             torch.tensor(float(np.log(c.alpha)), device=device), requires_grad=c.autotune
         )
         self.alpha_opt = make_optimizer([self.log_alpha], c.optimizer, c.alpha_lr, **kw)
-        self.buffer = ReplayBuffer(obs_dim, act_dim, c.buffer_size)
         self._online = list(self.critic.parameters())
         self._target = list(self.critic_target.parameters())
-        self._last_losses: torch.Tensor | None = None
+        # The actor-side losses of the last actor update, reported again by the critic-only
+        # updates in between (policy_frequency > 1).
+        self._actor_losses: dict[str, torch.Tensor] | None = None
         self._caps_on = c.caps_temporal > 0 or c.caps_spatial > 0
         self._zero = torch.zeros((), device=device)
         self.actor_avg = None
@@ -158,28 +118,14 @@ class SAC(Agent):
         """The actor that evaluation and policy files use: the average when kept."""
         return self.actor if self.actor_avg is None else self.actor_avg
 
-    def explore(self, obs):
-        if self.env_steps < self.config.learning_starts:
-            return self.rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
+    def _explore(self, obs):
         with torch.inference_mode():
             a, _ = self.actor.sample(self._obs_tensor(obs), self.gen)
         return a[0].cpu().numpy()
 
-    def observe(self, obs, action, reward, next_obs, terminated, truncated):
-        self.buffer.add(obs, action, reward * self.config.reward_scale, next_obs, terminated)
-        self.env_steps += 1
-        if self.env_steps < self.config.learning_starts or len(self.buffer) < (
-            self.config.batch_size
-        ):
-            return None
-        for _ in range(self.config.updates_per_step):
-            batch = self.buffer.sample(self.rng, self.config.batch_size, self.device)
-            self.update(*batch)
-        return self._last_losses
-
     # --- learning ---------------------------------------------------------------------------
-    def update(self, obs, act, rew, next_obs, term) -> torch.Tensor:
-        """One SAC update on a batch; returns the detached losses in ``loss_names`` order."""
+    def update(self, obs, act, rew, next_obs, term) -> dict[str, torch.Tensor]:
+        """One SAC update on a batch; returns its detached losses by name."""
         c = self.config
         alpha = self.log_alpha.detach().exp()
 
@@ -195,46 +141,53 @@ class SAC(Agent):
         self.q_opt.step()
 
         self.updates += 1
-        if self.updates % c.policy_frequency == 0 or self._last_losses is None:
-            # Freeze the critic: the actor loss needs ∂Q/∂a only, not ∂Q/∂ω.
-            self.critic.requires_grad_(False)
-            a, logp = self.actor.sample(obs, self.gen)
-            q_pi = self.critic(obs, a).min(0).values
-            actor_loss = (alpha * logp - q_pi).mean()
-            self.actor_opt.zero_grad(set_to_none=True)
-            if self._caps_on:
-                smooth = self._smoothness(obs, next_obs)
-                (actor_loss + smooth).backward()
-            else:  # the paper's SAC: nothing added on the hot path
-                smooth = self._zero
-                actor_loss.backward()
-            self.actor_opt.step()
-            self.critic.requires_grad_(True)
-            if self.actor_avg is not None:
-                with torch.no_grad():
-                    torch._foreach_lerp_(self._avg, self._actor_params, c.actor_ema)
+        if self.updates % c.policy_frequency == 0 or self._actor_losses is None:
+            self._actor_losses = self._update_actor_and_alpha(obs, next_obs, alpha)
 
-            logp = logp.detach()
-            if c.autotune:
-                alpha_loss = -(self.log_alpha.exp() * (logp + self.target_entropy)).mean()
-                self.alpha_opt.zero_grad(set_to_none=True)
-                alpha_loss.backward()
-                self.alpha_opt.step()
-            else:
-                alpha_loss = torch.zeros((), device=self.device)
-            actor_part = torch.stack(
-                [actor_loss.detach(), alpha_loss.detach(), -logp.mean(), smooth.detach()]
-            )
+        polyak_update(self._target, self._online, c.tau)
+
+        qf_loss = qf_loss.detach()
+        return {
+            "losses/qf1": qf_loss[0],
+            "losses/qf2": qf_loss[1],
+            **self._actor_losses,
+            "losses/alpha_value": alpha,
+            "losses/qf_values": q[0].detach().mean(),
+        }
+
+    def _update_actor_and_alpha(self, obs, next_obs, alpha) -> dict[str, torch.Tensor]:
+        c = self.config
+        # Freeze the critic: the actor loss needs ∂Q/∂a only, not ∂Q/∂ω.
+        self.critic.requires_grad_(False)
+        a, logp = self.actor.sample(obs, self.gen)
+        q_pi = self.critic(obs, a).min(0).values
+        actor_loss = (alpha * logp - q_pi).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        if self._caps_on:
+            smoothness = self._smoothness(obs, next_obs)
+            (actor_loss + smoothness).backward()
+        else:  # the paper's SAC: nothing added on the hot path
+            smoothness = self._zero
+            actor_loss.backward()
+        self.actor_opt.step()
+        self.critic.requires_grad_(True)
+        if self.actor_avg is not None:
+            polyak_update(self._avg, self._actor_params, c.actor_ema)
+
+        logp = logp.detach()
+        if c.autotune:
+            alpha_loss = -(self.log_alpha.exp() * (logp + self.target_entropy)).mean()
+            self.alpha_opt.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_opt.step()
         else:
-            actor_part = self._last_losses[2:6]
-
-        with torch.no_grad():
-            torch._foreach_lerp_(self._target, self._online, c.tau)
-
-        self._last_losses = torch.cat(
-            [qf_loss.detach(), actor_part, alpha.reshape(1), q[0].detach().mean().reshape(1)]
-        )
-        return self._last_losses
+            alpha_loss = self._zero
+        return {
+            "losses/actor": actor_loss.detach(),
+            "losses/alpha": alpha_loss.detach(),
+            "losses/entropy": -logp.mean(),
+            "losses/smoothness": smoothness.detach(),
+        }
 
     def _smoothness(self, obs: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """The CAPS term λ_T‖μ(s) − μ(s')‖ + λ_S‖μ(s) − μ(s̃)‖, one batched actor pass over
@@ -266,7 +219,7 @@ class SAC(Agent):
         }
 
     def _extra_state(self):
-        extra = {"log_alpha": self.log_alpha.detach().cpu(), "buffer": self.buffer.state_dict()}
+        extra = {**super()._extra_state(), "log_alpha": self.log_alpha.detach().cpu()}
         if self.actor_avg is not None:
             extra["actor_avg"] = self.actor_avg.state_dict()
         return extra
@@ -274,7 +227,7 @@ class SAC(Agent):
     def _load_extra_state(self, state):
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
-        self.buffer.load_state_dict(state["buffer"])
+        super()._load_extra_state(state)
         if self.actor_avg is not None:
             # A run that kept no average (or a resume that switches it on) starts it at the
             # online actor.

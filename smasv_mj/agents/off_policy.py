@@ -1,0 +1,111 @@
+"""What SAC and DDPG share: the replay memory, random warm-up, the observe → update cycle,
+the common settings and their validation, and Polyak averaging (after Stable-Baselines3's
+``OffPolicyAlgorithm``).
+
+A subclass builds its networks in ``__init__`` after ``super().__init__`` (which seeds torch's
+global generator with the run's seed first, so the initial weights depend on the seed alone),
+acts after the warm-up in ``_explore`` and learns in ``update(obs, act, rew, next_obs, term)``,
+which returns its losses by name (TensorBoard tags).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from smasv_mj.agents.base import Agent
+from smasv_mj.agents.buffer import ReplayBuffer
+from smasv_mj.agents.common import field, require, require_reward_scale, reward_scale_field
+
+
+@dataclass
+class OffPolicyConfig:
+    """Settings of every replay-based agent; SACConfig and DDPGConfig add their own."""
+
+    gamma: float = field(0.99, "discount factor γ (Table 3)")
+    tau: float = field(0.005, "Polyak coefficient: target ← τ·online + (1−τ)·target")
+    q_lr: float = field(3e-4, "learning rate of the critic(s) (Table 3 v_lr, q_soft_lr)")
+    policy_lr: float = field(3e-4, "learning rate of the actor (Table 3 p_lr)")
+    optimizer: str = field("adam", "'adam', or 'rmsprop' (with momentum, as the paper says)")
+    rmsprop_momentum: float = field(0.9, "momentum of RMSprop when optimizer = 'rmsprop'")
+    actor_hidden: tuple[int, ...] = field((256, 256), "actor hidden layer widths (paper 2×256)")
+    critic_hidden: tuple[int, ...] = field(
+        (256, 256, 256, 256), "hidden layer widths of each critic (paper 4×256)"
+    )
+    batch_size: int = field(256, "minibatch size of each update")
+    buffer_size: int = field(1_000_000, "replay memory capacity, in transitions")
+    learning_starts: int = field(5000, "uniformly random warm-up steps before learning")
+    updates_per_step: int = field(1, "gradient updates per environment step")
+    policy_frequency: int = field(1, "actor update every this many critic updates")
+    reward_scale: float = reward_scale_field()
+
+    def validate(self) -> None:
+        require(0.0 < self.gamma <= 1.0, f"gamma must be in (0, 1], got {self.gamma}")
+        require(0.0 < self.tau <= 1.0, f"tau must be in (0, 1], got {self.tau}")
+        for name in ("q_lr", "policy_lr"):
+            require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
+        require(self.optimizer in ("adam", "rmsprop"), "optimizer must be 'adam' or 'rmsprop'")
+        require(0.0 <= self.rmsprop_momentum < 1.0, "rmsprop_momentum must be in [0, 1)")
+        require(all(w > 0 for w in self.actor_hidden), "actor_hidden widths must be > 0")
+        require(
+            len(self.critic_hidden) > 0 and all(w > 0 for w in self.critic_hidden),
+            "critic_hidden needs at least one width > 0",
+        )
+        require(self.batch_size > 0, "batch_size must be > 0")
+        require(self.buffer_size >= self.batch_size, "buffer_size must be >= batch_size")
+        require(self.learning_starts >= 0, "learning_starts must be >= 0")
+        require(self.updates_per_step >= 1, "updates_per_step must be >= 1")
+        require(self.policy_frequency >= 1, "policy_frequency must be >= 1")
+        require_reward_scale(self.reward_scale)
+
+
+def polyak_update(target: list[torch.Tensor], online: list[torch.Tensor], tau: float) -> None:
+    """target ← τ·online + (1−τ)·target, tensor by tensor, outside autograd."""
+    with torch.no_grad():
+        for t, o in zip(target, online, strict=True):
+            t.lerp_(o, tau)
+
+
+class OffPolicyAgent(Agent):
+    config: OffPolicyConfig
+
+    def __init__(self, obs_dim, act_dim, config: OffPolicyConfig, device, seed: int):
+        super().__init__(obs_dim, act_dim, config, device, seed)
+        torch.manual_seed(seed)
+        self.buffer = ReplayBuffer(obs_dim, act_dim, config.buffer_size)
+
+    # --- acting -----------------------------------------------------------------------------
+    def explore(self, obs: np.ndarray) -> np.ndarray:
+        """Uniformly random actions for ``learning_starts`` steps, then the agent's own."""
+        if self.env_steps < self.config.learning_starts:
+            return self.rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
+        return self._explore(obs)
+
+    def _explore(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    # --- learning ---------------------------------------------------------------------------
+    def observe(self, obs, action, reward, next_obs, terminated, truncated):
+        """Store the transition (reward scaled; truncation is not termination) and, after the
+        warm-up, run ``updates_per_step`` updates on uniform minibatches; their last losses."""
+        c = self.config
+        self.buffer.add(obs, action, reward * c.reward_scale, next_obs, terminated)
+        self.env_steps += 1
+        if self.env_steps < c.learning_starts or len(self.buffer) < c.batch_size:
+            return None
+        for _ in range(c.updates_per_step):
+            losses = self.update(*self.buffer.sample(self.rng, c.batch_size, self.device))
+        return losses
+
+    def update(self, obs, act, rew, next_obs, term) -> dict[str, torch.Tensor]:
+        raise NotImplementedError
+
+    # --- checkpoint -------------------------------------------------------------------------
+    def _extra_state(self) -> dict[str, Any]:
+        return {"buffer": self.buffer.state_dict()}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self.buffer.load_state_dict(state["buffer"])
