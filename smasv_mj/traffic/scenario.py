@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from smasv_mj.colregs import SAFE_DISTANCE_M, Encounter, ShipState, relative_bearing
+from smasv_mj.colregs import SAFE_DISTANCE_M, Encounter, ShipState, cpa, relative_bearing
+from smasv_mj.inputs import InputError, read_toml
 from smasv_mj.traffic import placement
 from smasv_mj.traffic.autopilot import HeadingAutopilot
 from smasv_mj.traffic.behaviours import (
@@ -34,11 +34,6 @@ from smasv_mj.traffic.behaviours import (
     WaypointRoute,
 )
 from smasv_mj.units import KNOT_MS, NAUTICAL_MILE_M, deg_to_rad, kn_to_ms, wrap_to_2pi
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on 3.10 only
-    import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 """The shipped scenario files (repository root ``scenarios/``)."""
@@ -69,7 +64,20 @@ _SPEED = {"_ms": 1.0, "_kn": KNOT_MS}
 _TIME = {"_s": 1.0, "_min": 60.0}
 
 
-class ScenarioError(ValueError):
+MAX_LENGTH_M = 2.0e7
+"""Largest |length| a scenario may give (half the Earth's circumference), m."""
+MAX_TIME_S = 30 * 86400.0
+"""Longest time a scenario may give (30 days), s."""
+MIN_TIME_LIMIT_S = 60.0
+"""Shortest time limit, s: under a minute (30 decisions) nothing can happen."""
+MIN_START_GOAL_M = NAUTICAL_MILE_M * 0.1
+"""Closest own ship's start may be to its goal: the tasks' goal radius (0.1 nm), inside which
+the goal counts as reached before the first step."""
+_MIN_LEG_M = 1.0
+"""Shortest leg between consecutive route points, m (a repeated point is a typo)."""
+
+
+class ScenarioError(InputError):
     """A scenario file is invalid; the message names the file, the key and the problem."""
 
 
@@ -162,7 +170,10 @@ class _Table:
         if kind is float:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise self.err(key, f"expected a number, got {type(value).__name__} {value!r}")
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:
+                raise self.err(key, f"number too large: {value}") from None
             if not math.isfinite(value):
                 raise self.err(key, f"must be finite, got {value}")
             return value
@@ -189,11 +200,21 @@ class _Table:
                 raise self.err(None, f"missing {' or '.join(base + s for s in units)}")
             return None
         key = keys[0]
-        value = self.get(key, float) * units[key[len(base) :]]
+        unit = key[len(base) :]
+        factor = units[unit]
+        value = self.get(key, float) * factor
+        if hi is None:
+            hi = MAX_TIME_S if units is _TIME else (MAX_LENGTH_M if units is _LENGTH else None)
         if positive and value <= 0.0:
             raise self.err(key, f"must be positive, got {self.data[key]}")
-        if lo is not None and value < lo or hi is not None and value > hi:
-            raise self.err(key, f"out of range: {self.data[key]}")
+        lo_u = -hi if lo is None and hi is not None and not positive else lo
+        if lo_u is not None and value < lo_u or hi is not None and value > hi:
+            lo_s = f"{lo_u / factor:g}" if lo_u is not None else ""
+            lo_s = "0 (excluded)" if positive else lo_s
+            hi_s = f"{hi / factor:g}" if hi is not None else ""
+            raise self.err(
+                key, f"out of range: {self.data[key]}; allowed {lo_s} to {hi_s} {unit.lstrip('_')}"
+            )
         return value
 
     def angle(self, key: str, *, required=False):
@@ -277,12 +298,9 @@ def load_scenario(
             file leaves own ship's start out; default: the chart module's named area.
     """
     path = scenario_path(name_or_path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    if not path.exists() and not path.is_symlink():
+        raise ScenarioError(f"{path}: no such scenario file")
+    data = read_toml(path, "scenario file", ScenarioError)
     return parse_scenario(data, name=path.stem, path=path, chart_defaults=chart_defaults)
 
 
@@ -390,6 +408,7 @@ def parse_scenario(
         o.finish()
         obstacles.append(Obstacle(oname, pt[0], pt[1], radius))
     top.finish()
+    _check_placements(top, own_t, own, targets, obstacles, time_limit)
     return Scenario(
         name,
         path,
@@ -402,6 +421,55 @@ def parse_scenario(
         tuple(targets),
         tuple(obstacles),
     )
+
+
+def _check_placements(top, own_t, own: OwnShip, targets, obstacles, time_limit) -> None:
+    """Refuse set-ups that cannot run: a start on its goal, a repeated route point, a ship or
+    a goal on or inside an obstacle, a time limit in which neither the goal nor any encounter
+    can be reached."""
+    start = (own.initial.north, own.initial.east)
+    if not own.start_from_chart:
+        pts = (start, *own.route)
+        for i in range(1, len(pts)):
+            if math.dist(pts[i - 1], pts[i]) < _MIN_LEG_M:
+                key = "goal" if own_t.has("goal") else f"route[{i - 1}]"
+                raise own_t.err(key, f"repeats the point before it; legs must be >= {_MIN_LEG_M} m")
+        d = math.dist(start, own.goal)
+        if d < MIN_START_GOAL_M:
+            key = "goal" if own_t.has("goal") else f"route[{len(own.route) - 1}]"
+            raise own_t.err(
+                key,
+                f"{d:.0f} m from the start; allowed at least {MIN_START_GOAL_M:.0f} m "
+                "(the goal radius, 0.1 nm)",
+            )
+    for i, o in enumerate(obstacles):
+        where = _Table({}, f"obstacles[{i}]", top.file)
+        ships = [("own ship's start", start), ("own ship's goal", own.goal)]
+        ships += [(f"target {t.name!r}", (t.initial.north, t.initial.east)) for t in targets]
+        for what, pt in ships:
+            if math.dist(pt, (o.north, o.east)) <= o.radius:
+                raise where.err(
+                    None,
+                    f"{o.name} (radius {o.radius:.0f} m) covers {what} at (north, east) = "
+                    f"({pt[0]:.0f}, {pt[1]:.0f}) m; it must lie outside the cylinder",
+                )
+    if time_limit is None:
+        return
+    if time_limit < MIN_TIME_LIMIT_S:
+        raise top.err("time_limit", f"{time_limit:g} s; allowed at least {MIN_TIME_LIMIT_S:g} s")
+    pts = (start, *own.route)
+    to_goal = sum(math.dist(pts[i - 1], pts[i]) for i in range(1, len(pts))) / own.initial.speed
+    tcpas = [cpa(own.initial, t.initial)[1] for t in targets]
+    last_cpa = max((tc for tc in tcpas if tc > 0), default=None)
+    first = to_goal if last_cpa is None else min(to_goal, last_cpa)
+    if time_limit < first:
+        raise top.err(
+            "time_limit",
+            f"{time_limit:g} s is too short: own ship needs {to_goal:.0f} s to the goal at "
+            f"{own.initial.speed:.2f} m/s"
+            + (f" and the last encounter's CPA is at {first:.0f} s" if first < to_goal else "")
+            + f"; allowed at least {first:.0f} s",
+        )
 
 
 def _target(t: _Table, own: ShipState, inside) -> TargetShip:
@@ -534,25 +602,73 @@ def make_behaviour(
 
 
 def scenario_chart(scenario: Scenario, *, cell_m: float | None = None):
-    """The :class:`smasv_mj.chart.Chart` a scenario runs on.
+    """The :class:`smasv_mj.chart.Chart` a scenario runs on, with every placement checked on it.
 
     A named area is loaded by :func:`smasv_mj.chart.load`; ``open_sea`` becomes a chart with no
-    land over the scenario's bounds (world x = east, y = north), 100 m cells by default.
+    land over the scenario's bounds (world x = east, y = north), 100 m cells by default. Own
+    ship's start, goal and route, every target ship's start, goal and route must lie on the
+    chart on navigable water, and every obstacle's centre on the chart
+    (:class:`ScenarioError` naming the file and the key otherwise).
     """
     import shapely  # lazy: the chart stack is not needed to read a scenario
 
-    from smasv_mj.chart import Chart, load
+    from smasv_mj.chart import Chart, ChartError, load
 
-    if scenario.chart != OPEN_SEA:
-        return load(scenario.chart) if cell_m is None else load(scenario.chart, cell_m=cell_m)
-    n0, n1, e0, e1 = scenario.bounds
-    empty = shapely.Polygon()
-    return Chart.from_geometry(
-        scenario.name,
-        bounds_xy=(e0, n0, e1, n1),
-        cell_m=100.0 if cell_m is None else cell_m,
-        land=empty,
-        forbidden=empty,
-        provenance={"source": "open_sea scenario bounds; no land"},
-        title="Open sea",
-    )
+    file = str(scenario.path) if scenario.path is not None else f"<{scenario.name}>"
+    try:
+        if scenario.chart != OPEN_SEA:
+            chart = load(scenario.chart) if cell_m is None else load(scenario.chart, cell_m=cell_m)
+        else:
+            n0, n1, e0, e1 = scenario.bounds
+            empty = shapely.Polygon()
+            chart = Chart.from_geometry(
+                scenario.name,
+                bounds_xy=(e0, n0, e1, n1),
+                cell_m=100.0 if cell_m is None else cell_m,
+                land=empty,
+                forbidden=empty,
+                provenance={"source": "open_sea scenario bounds; no land"},
+                title="Open sea",
+            )
+    except ChartError as exc:
+        key = "chart" if scenario.chart != OPEN_SEA else "bounds"
+        raise ScenarioError(f"{file}: {key}: {exc}") from None
+    check_on_chart(scenario, chart)
+    return chart
+
+
+def check_on_chart(scenario: Scenario, chart) -> None:
+    """ScenarioError unless every ship position, goal and route point is on the chart on
+    navigable water (not on land, in shallows or a charted hazard) and every obstacle's centre
+    is on the chart."""
+    file = str(scenario.path) if scenario.path is not None else f"<{scenario.name}>"
+    x0, y0, x1, y1 = chart.bounds_xy
+    extent = f"north {y0:.0f}..{y1:.0f} m, east {x0:.0f}..{x1:.0f} m"
+
+    def where(key: str, pt, *, water: bool = True) -> None:
+        n, e = pt
+        if not (x0 <= e <= x1 and y0 <= n <= y1):
+            raise ScenarioError(
+                f"{file}: {key}: (north, east) = ({n:.0f}, {e:.0f}) m is off the chart "
+                f"{scenario.chart!r}: allowed {extent}"
+            )
+        if water and not chart.navigable_xy(e, n):
+            raise ScenarioError(
+                f"{file}: {key}: (north, east) = ({n:.0f}, {e:.0f}) m is not on navigable water "
+                f"of {scenario.chart!r} (land, shallows or a charted hazard)"
+            )
+
+    own = scenario.own
+    start_key = "own.start (the chart's default)" if own.start_from_chart else "own.start"
+    where(start_key, (own.initial.north, own.initial.east))
+    for i, pt in enumerate(own.route):
+        key = "own.goal" if len(own.route) == 1 else f"own.route[{i}]"
+        where(key, pt)
+    for i, t in enumerate(scenario.targets):
+        where(f"targets[{i}] ({t.name}) start", (t.initial.north, t.initial.east))
+        for j, pt in enumerate(t.route or ()):
+            where(f"targets[{i}].route[{j}]", pt)
+        if t.goal is not None:
+            where(f"targets[{i}].goal", t.goal)
+    for i, o in enumerate(scenario.obstacles):
+        where(f"obstacles[{i}]", (o.north, o.east), water=False)
