@@ -19,6 +19,11 @@ Per-algorithm hyper-parameters: ``--config ALGO=FILE`` (the ``python -m smasv_mj
 TOML format), repeatable, or ``--config-dir train`` for ``train/<algo>_<task>.toml``;
 otherwise each algorithm's defaults. The command line's task, seed, step budget and device
 override the files'. Runs already complete in ``--out`` are reused, stopped ones resumed.
+
+``--ray [ADDRESS]`` runs every (algorithm, seed) as a Ray task (a local Ray instance, or a
+cluster: see :mod:`smasv_mj.parallel`); the summary is the serial path's. A seed sweep is this
+command with one algorithm. Give ``--torch-threads`` for results equal to the serial path's:
+the default 0 takes torch's default thread count, which is 1 in a Ray worker.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 from smasv_mj.agents import ALGOS
 from smasv_mj.agents.common import ConfigError
 from smasv_mj.agents.runner import EXIT_INTERRUPT, EXIT_SIGTERM, Trainer, load_checkpoint
+from smasv_mj.parallel import RayUnavailable, add_ray_argument, map_runs
 
 
 class _Stopped(Exception):
@@ -108,11 +114,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="band around the plateau, as a fraction of the curve's range",
     )
     p.add_argument("--no-progress", action="store_true")
+    add_ray_argument(p)
 
 
 def run_all(args) -> dict[str, list[Path]]:
-    from smasv_mj.train import build_configs
-
     algos = [a.strip() for a in args.algos.split(",") if a.strip()]
     bad = [a for a in algos if a not in ALGOS]
     if bad:
@@ -128,12 +133,9 @@ def run_all(args) -> dict[str, list[Path]]:
         if not sep or algo not in ALGOS:
             raise ConfigError(f"--config expects ALGO=FILE with ALGO in {list(ALGOS)}: {item!r}")
         configs[algo] = Path(path)
-    out = args.out
-    dirs: dict[str, list[Path]] = {}
+    jobs = []
     for algo in algos:
-        dirs[algo] = []
         for seed in range(1, args.seeds + 1):
-            run_dir = out / "runs" / f"{algo}__{seed}"
             overrides = {
                 "task": args.task,
                 "algo": algo,
@@ -143,26 +145,47 @@ def run_all(args) -> dict[str, list[Path]]:
                 "eval_every": args.eval_every,
                 "torch_threads": args.torch_threads,
                 "checkpoint_every": 0,
-                "progress": not args.no_progress,
+                "progress": not args.no_progress and args.ray is None,
             }
-            run, algo_cfg = build_configs(configs.get(algo), overrides)
-            resume = None
-            if (run_dir / "checkpoint.pt").exists():
-                resume = load_checkpoint(run_dir)
-                if resume["counters"]["global_step"] >= args.total_steps:
-                    print(f"{run_dir}: already complete, reusing it")
-                    dirs[algo].append(run_dir)
-                    continue
-            t0 = time.perf_counter()
-            trainer = Trainer(run, algo_cfg, run_dir, command=" ".join(sys.argv), resume=resume)
-            code = trainer.train()
-            if code in (EXIT_INTERRUPT, EXIT_SIGTERM):
-                raise _Stopped(code)
-            if code != 0:
-                raise RuntimeError(f"{algo} seed {seed} stopped with exit status {code}")
-            print(f"{algo} seed {seed}: {time.perf_counter() - t0:.0f} s")
-            dirs[algo].append(run_dir)
+            config = configs.get(algo)
+            run_dir = (args.out / "runs" / f"{algo}__{seed}").resolve()
+            jobs.append(
+                (None if config is None else str(Path(config).resolve()), overrides, str(run_dir))
+            )
+    # Fail on a bad configuration here, before any run starts (on a cluster: before any task).
+    from smasv_mj.train import build_configs
+
+    for config, overrides, _ in jobs:
+        build_configs(None if config is None else Path(config), overrides)
+    command = " ".join(sys.argv)
+    results = map_runs(run_one, [(*job, command) for job in jobs], ray_address=args.ray)
+    dirs: dict[str, list[Path]] = {algo: [] for algo in algos}
+    for (_, overrides, _), (run_dir, message) in zip(jobs, results, strict=True):
+        print(message)
+        dirs[overrides["algo"]].append(Path(run_dir))
     return dirs
+
+
+def run_one(config: str | None, overrides: dict, run_dir: str, command: str) -> tuple[str, str]:
+    """One (algorithm, seed) run of the comparison, new, resumed or reused: (run folder, what
+    happened). A module-level function: the serial path and a Ray task run exactly this."""
+    from smasv_mj.train import build_configs
+
+    run, algo_cfg = build_configs(None if config is None else Path(config), dict(overrides))
+    path = Path(run_dir)
+    resume = None
+    if (path / "checkpoint.pt").exists():
+        resume = load_checkpoint(path)
+        if resume["counters"]["global_step"] >= run.total_steps:
+            return run_dir, f"{path}: already complete, reusing it"
+    t0 = time.perf_counter()
+    trainer = Trainer(run, algo_cfg, path, command=command, resume=resume)
+    code = trainer.train()
+    if code in (EXIT_INTERRUPT, EXIT_SIGTERM):
+        raise _Stopped(code)
+    if code != 0:
+        raise RuntimeError(f"{run.algo} seed {run.seed} stopped with exit status {code}")
+    return run_dir, f"{run.algo} seed {run.seed}: {time.perf_counter() - t0:.0f} s"
 
 
 def summarise(dirs: dict[str, list[Path]], args) -> None:
@@ -261,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     try:
         dirs = run_all(args)
-    except ConfigError as exc:
+    except (ConfigError, RayUnavailable) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except _Stopped as stop:
