@@ -31,6 +31,7 @@ from pathlib import Path
 from smasv_mj.agents import ALGOS
 from smasv_mj.agents.common import ConfigError, config_from_dict, describe_config
 from smasv_mj.agents.runner import RunConfig, Trainer, default_run_dir, load_checkpoint
+from smasv_mj.resources import data_dir
 
 try:  # Python 3.11+
     import tomllib
@@ -138,8 +139,8 @@ def load_toml(path: Path) -> dict:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
 
 
-TRAIN_DIR = Path(__file__).resolve().parents[1] / "train"
-"""The shipped configurations, ``train/<algo>_<task>.toml``."""
+TRAIN_DIR = data_dir("train")
+"""The shipped configurations, ``train/<algo>_<task>.toml`` (package data when installed)."""
 
 
 def default_config_file(algo: str | None, task: str | None) -> Path | None:

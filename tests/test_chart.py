@@ -11,9 +11,9 @@ import shapely
 
 from smasv_mj import chart
 from smasv_mj.chart import ChartError
-from smasv_mj.chart.areas import CHARTS_DIR, REPO_ROOT, read_area
+from smasv_mj.chart.areas import CHARTS_DIR, read_area
 
-ENC = REPO_ROOT.parent / "shared" / "charts" / "enc" / "US4MD81M" / "US4MD81M.000"
+ENC = CHARTS_DIR / "enc" / "US4MD81M" / "US4MD81M.000"
 needs_enc = pytest.mark.skipif(not ENC.exists(), reason=f"NOAA ENC not found at {ENC}")
 GSHHG_AREAS = [
     n for n in chart.list_charts() if read_area(CHARTS_DIR / f"{n}.toml")["source"] == "gshhg"

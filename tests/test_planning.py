@@ -10,11 +10,11 @@ from shapely.geometry import Point, box
 
 from smasv_mj import chart, planning
 from smasv_mj.chart import Chart
-from smasv_mj.chart.areas import REPO_ROOT
+from smasv_mj.chart.areas import CHARTS_DIR
 from smasv_mj.planning import PlanningError, astar, inflate, line_of_sight, path_cost, plan_route
 from smasv_mj.planning.astar import SQRT2
 
-ENC = REPO_ROOT.parent / "shared" / "charts" / "enc" / "US4MD81M" / "US4MD81M.000"
+ENC = CHARTS_DIR / "enc" / "US4MD81M" / "US4MD81M.000"
 
 
 def dijkstra_cost(blocked, start, goal, diag, corner_cutting):

@@ -13,10 +13,10 @@ mujoco = pytest.importorskip("mujoco")
 
 from smasv_mj import chart, planning  # noqa: E402
 from smasv_mj.chart import Chart  # noqa: E402
-from smasv_mj.chart.areas import REPO_ROOT  # noqa: E402
+from smasv_mj.chart.areas import CHARTS_DIR  # noqa: E402
 from smasv_mj.scene import Cylinder, ShipSpec, compile_scene, route_start  # noqa: E402
 
-ENC = REPO_ROOT.parent / "shared" / "charts" / "enc" / "US4MD81M" / "US4MD81M.000"
+ENC = CHARTS_DIR / "enc" / "US4MD81M" / "US4MD81M.000"
 AREAS = [n for n in chart.list_charts() if n != "chesapeake" or ENC.exists()]
 MAX_FACES = 30_000
 """Ceiling on island triangles per scene: past it the 24 beams cost more than ~60 us."""

@@ -10,7 +10,7 @@ the file and the key)::
     # gshhg and s57:
     bbox = [lon_min, lat_min, lon_max, lat_max]   # degrees (s57: optional)
     resolution = "i"                    # gshhg only: c | l | i | h | f
-    path = "../shared/charts/enc/US4MD81M/US4MD81M.000"  # s57 / image, relative to the repo
+    path = "enc/US4MD81M/US4MD81M.000"  # s57 / image, relative to the area file's folder
     safety_depth_m = 6.8                # s57 only
     metres_per_pixel = 25.0             # image only
     start_lonlat = [lon, lat]           # default start, georeferenced sources
@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 
 from smasv_mj.chart.core import Chart, ChartError, PointHazard
+from smasv_mj.resources import checkout_root, data_dir, resolve_beside
 from smasv_mj.units import nm_to_m
 
 if sys.version_info >= (3, 11):
@@ -36,8 +37,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-CHARTS_DIR = REPO_ROOT / "charts"
+REPO_ROOT = checkout_root()
+"""The repository root when imported from a checkout (``None`` for an installed wheel)."""
+CHARTS_DIR = data_dir("charts")
+"""The shipped area files (``charts/`` in the repository, package data when installed)."""
 
 _NUM = (int, float)
 _COMMON = {
@@ -193,13 +196,12 @@ def read_area(path) -> dict:
     return cfg
 
 
-def _resolve(p: str) -> Path:
-    q = Path(p)
-    return q if q.is_absolute() else (REPO_ROOT / q).resolve()
-
-
-def chart_from_config(name: str, cfg: dict, *, cell_m: float | None = None) -> Chart:
-    """Build the Chart an area file describes (``cell_m`` overrides the file's)."""
+def chart_from_config(
+    name: str, cfg: dict, *, cell_m: float | None = None, base_dir: Path | None = None
+) -> Chart:
+    """Build the Chart an area file describes (``cell_m`` overrides the file's); a relative
+    ``path`` is read from ``base_dir``, the area file's folder (default: ``charts/``)."""
+    base = CHARTS_DIR if base_dir is None else Path(base_dir)
     source = cfg["source"]
     cell = float(
         cell_m if cell_m is not None else cfg.get("cell_m", 0) or cfg.get("metres_per_pixel")
@@ -216,7 +218,7 @@ def chart_from_config(name: str, cfg: dict, *, cell_m: float | None = None) -> C
 
         chart = from_s57(
             name,
-            _resolve(cfg["path"]),
+            resolve_beside(cfg["path"], base),
             cell_m=cell,
             safety_depth_m=float(cfg.get("safety_depth_m", DEFAULT_SAFETY_DEPTH_M)),
             bbox_lonlat=cfg.get("bbox"),
@@ -227,7 +229,7 @@ def chart_from_config(name: str, cfg: dict, *, cell_m: float | None = None) -> C
 
         chart = from_image(
             name,
-            _resolve(cfg["path"]),
+            resolve_beside(cfg["path"], base),
             metres_per_pixel=float(cfg["metres_per_pixel"]),
             land_is_dark=cfg.get("land_is_dark", True),
             **common,
@@ -290,7 +292,7 @@ def load(name_or_path, *, cell_m: float | None = None, cache: bool = True) -> Ch
     s = str(name_or_path)
     p = Path(s)
     if p.suffix == ".toml":
-        chart = chart_from_config(p.stem, read_area(p), cell_m=cell_m)
+        chart = chart_from_config(p.stem, read_area(p), cell_m=cell_m, base_dir=p.parent)
     elif p.suffix == ".000" or (p.is_dir() and any(p.glob("*.000"))):
         from smasv_mj.chart.s57 import from_s57
 

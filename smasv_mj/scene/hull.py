@@ -17,13 +17,13 @@ import copy
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.resources import data_file
 from smasv_mj.units import heading_to_yaw, nm_to_m
 
-HULL_MJCF_PATH = Path(__file__).resolve().parents[2] / "assets" / "mjcf" / "smasv" / "smasv.xml"
+HULL_MJCF_PATH = data_file("mjcf", "smasv", "smasv.xml")
 """Path of the hull MJCF (the single source of truth)."""
 
 N_BEAMS = 24

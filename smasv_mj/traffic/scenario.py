@@ -23,6 +23,7 @@ from pathlib import Path
 
 from smasv_mj.colregs import SAFE_DISTANCE_M, Encounter, ShipState, cpa, relative_bearing
 from smasv_mj.inputs import InputError, read_toml
+from smasv_mj.resources import data_dir
 from smasv_mj.traffic import placement
 from smasv_mj.traffic.autopilot import HeadingAutopilot
 from smasv_mj.traffic.behaviours import (
@@ -35,14 +36,14 @@ from smasv_mj.traffic.behaviours import (
 )
 from smasv_mj.units import KNOT_MS, NAUTICAL_MILE_M, deg_to_rad, kn_to_ms, wrap_to_2pi
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
-"""The shipped scenario files (repository root ``scenarios/``)."""
+SCENARIO_DIR = data_dir("scenarios")
+"""The shipped scenario files (repository root ``scenarios/``; package data when installed)."""
 
 OPEN_SEA = "open_sea"
 """Chart name for open water: no chart, no land; the scenario gives a bounding box."""
 
 
-CHARTS_DIR = Path(__file__).resolve().parents[2] / "charts"
+CHARTS_DIR = data_dir("charts")
 """The named areas (``smasv_mj.chart`` reads the same folder)."""
 
 
