@@ -311,7 +311,8 @@ def test_every_shipped_training_config_validates():
 
 
 def test_task_options_table_reaches_the_environment_and_round_trips(tmp_path):
-    from smasv_mj.agents.runner import Trainer, config_toml
+    from smasv_mj.agents.run_folder import config_toml
+    from smasv_mj.agents.runner import Trainer
     from smasv_mj.train import build_configs
 
     path = tmp_path / "c.toml"

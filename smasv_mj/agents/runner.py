@@ -19,10 +19,8 @@ transitions stay in the replay memory; PPO closes its rollout there as a truncat
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
-import os
 import signal
 import sys
 import time
@@ -33,10 +31,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from smasv_mj.agents.checkpoint import (
+    load_checkpoint_file,
+    remove_stale_temp_files,
+    save_checked,
+)
 from smasv_mj.agents.common import (
     ConfigError,
     NonFiniteError,
-    atomic_torch_save,
     check_finite,
     field,
     global_rng_state,
@@ -46,6 +48,19 @@ from smasv_mj.agents.common import (
 )
 from smasv_mj.agents.envs import make_env, observation_keys
 from smasv_mj.agents.policy import CHECKPOINT_FORMAT, policy_meta_from_checkpoint
+from smasv_mj.agents.run_folder import (
+    EPISODE_COLUMNS,
+    EPISODES_CSV,
+    EVAL_COLUMNS,
+    EVAL_CSV,
+    CsvAppender,
+    append_command,
+    config_toml,
+    default_run_dir,  # noqa: F401 - train.py's import
+)
+from smasv_mj.agents.run_folder import rng_from_safe as _rng_from_safe
+from smasv_mj.agents.run_folder import rng_to_safe as _rng_to_safe
+from smasv_mj.agents.run_folder import truncate_csv as _truncate_csv
 
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPT, EXIT_SIGTERM = 0, 1, 130, 143
 
@@ -65,6 +80,11 @@ class RunConfig:
         0, "torch intra-op threads (0: torch's default, at most 4: wider gains nothing at 256)"
     )
     progress: bool = field(True, "show a tqdm progress bar")
+    init_policy: str = field(
+        "",
+        "a policy file (or 'pretrained-static') whose actor starts this run's actor: inputs "
+        "matched by observation key, new inputs start at zero weight (smasv_mj.agents.warm_start)",
+    )
     task_options: dict = dataclasses.field(
         default_factory=dict,
         metadata={
@@ -89,40 +109,6 @@ class RunConfig:
 def episode_seed(seed: int, episode: int, stream: int = 0) -> int:
     """Seed of training episode ``episode`` (stream 0) or evaluation episode (stream 1)."""
     return int(np.random.SeedSequence([seed, stream, episode]).generate_state(1)[0])
-
-
-def default_run_dir(task: str, algo: str, seed: int) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in task)
-    return Path("runs") / f"{safe}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else repr(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (tuple, list)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(v)
-
-
-def config_toml(run: RunConfig, algo_cfg) -> str:
-    lines = ["# resolved configuration of this run (python -m smasv_mj.train --config FILE)"]
-    values = dataclasses.asdict(run)
-    task_options = values.pop("task_options")
-    lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
-    if task_options:
-        lines += ["", "[task_options]"]
-        lines += [f"{k} = {_toml_value(v)}" for k, v in task_options.items()]
-    lines += ["", f'["{run.algo}"]' if "-" in run.algo else f"[{run.algo}]"]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in dataclasses.asdict(algo_cfg).items()]
-    return "\n".join(lines) + "\n"
 
 
 class _Stop:
@@ -157,10 +143,14 @@ class Trainer:
         *,
         command: str = "",
         resume: dict | None = None,
+        saved_run: RunConfig | None = None,
     ):
         from smasv_mj.agents import ALGOS
 
         self.run = run
+        # What checkpoint.pt and config.toml record: ``run`` less the one-off flags of a resumed
+        # session (``train --resume`` keeps them out unless --save-flags).
+        self.saved_run = run if saved_run is None else saved_run
         self.algo_cfg = algo_cfg
         self.run_dir = Path(run_dir)
         self.command = command
@@ -181,6 +171,10 @@ class Trainer:
         self.obs_keys = observation_keys(self.env)
         self.agent = agent_cls(self.obs_dim, self.act_dim, algo_cfg, self.device, run.seed)
         self.agent.total_steps = run.total_steps
+        if run.init_policy and resume is None:
+            from smasv_mj.agents.warm_start import warm_start_actor
+
+            warm_start_actor(self.agent, run.init_policy, self.env)
         self.global_step = 0
         self.episodes = 0
         self.recent = {k: deque(maxlen=100) for k in ("return", "success", "collision", "length")}
@@ -188,13 +182,14 @@ class Trainer:
         self.wall_s = 0.0  # training wall time summed over sessions
         if resume is not None:
             self._restore(resume)
+        remove_stale_temp_files(self.run_dir)  # left by a run killed mid-write
 
     # --- checkpoints ------------------------------------------------------------------------
     def _checkpoint(self) -> dict[str, Any]:
         return {
             "format": CHECKPOINT_FORMAT,
             "algo": self.run.algo,
-            "run_config": dataclasses.asdict(self.run),
+            "run_config": dataclasses.asdict(self.saved_run),
             "algo_config": dataclasses.asdict(self.algo_cfg),
             "obs_dim": self.obs_dim,
             "act_dim": self.act_dim,
@@ -218,8 +213,10 @@ class Trainer:
                 "overwriting the last checkpoint"
             )
         ckpt = self._checkpoint()
-        atomic_torch_save(ckpt, self.run_dir / "checkpoint.pt")
-        atomic_torch_save(policy_meta_from_checkpoint(ckpt), self.run_dir / "policy.pt")
+        # Both files carry the step and a checksum; a kill between the two writes leaves
+        # checkpoint.pt one step ahead, and load_policy(run_dir) takes the newer.
+        save_checked(ckpt, self.run_dir / "checkpoint.pt")
+        save_checked(policy_meta_from_checkpoint(ckpt), self.run_dir / "policy.pt")
         return self.run_dir / "checkpoint.pt"
 
     def _snapshot(self, stats: dict[str, float]) -> Path:
@@ -248,9 +245,9 @@ class Trainer:
             # The learning actor beside the averaged one that was evaluated, so the two can be
             # compared on the same episodes later (export --snapshot STEP --online).
             online = {**meta, "policy": self.agent.policy_state(online=True)}
-            atomic_torch_save(online, path.with_name(path.stem + "_online.pt"))
+            save_checked(online, path.with_name(path.stem + "_online.pt"))
         meta["in_training_eval"] = dict(stats)
-        atomic_torch_save(meta, path)
+        save_checked(meta, path)
         return path
 
     def _restore(self, ckpt: dict[str, Any]) -> None:
@@ -300,108 +297,107 @@ class Trainer:
 
     # --- the loop ---------------------------------------------------------------------------
     def train(self) -> int:
-        from torch.utils.tensorboard import SummaryWriter
-        from tqdm import tqdm
-
-        run, agent, env = self.run, self.agent, self.env
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        with open(self.run_dir / "command.txt", "a") as fh:
-            fh.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}  {self.command}\n")
-        (self.run_dir / "config.toml").write_text(config_toml(run, self.algo_cfg))
-        writer = SummaryWriter(
-            str(self.run_dir / "tb"), purge_step=self.global_step if self.global_step else None
-        )
-        ep_csv = _CsvAppender(
-            self.run_dir / "episodes.csv",
-            ["global_step", "episode", "return", "length", "success", "collision", "wall_s"],
-        )
-        ev_csv = _CsvAppender(
-            self.run_dir / "eval.csv",
-            [
-                "global_step",
-                "episode",
-                "mean_return",
-                "std_return",
-                "success_rate",
-                "collision_rate",
-            ],
-        )
+        """Train to ``total_steps`` (or a stop signal or an error), checkpoint, and return the
+        exit status."""
+        logs = self._open_session()
         stop = _Stop()
         old_handlers = stop.install()
         self._t0 = time.perf_counter()
-        start_step = self.global_step
-        bar = tqdm(
-            total=run.total_steps,
-            initial=self.global_step,
-            disable=not run.progress,
-            dynamic_ncols=True,
-            mininterval=1.0,
-            desc=f"{run.algo} {run.task}",
-        )
-        exit_code = EXIT_OK
-        ep_return, ep_len, ep_terms = 0.0, 0, {}
-        losses = None
+        self._session_start_step = self.global_step
+        self._losses = None  # of the last update this session
         try:
-            obs, _ = env.reset(seed=episode_seed(run.seed, self.episodes))
-            check_finite("observation (reset)", obs, self.global_step)
-            while self.global_step < run.total_steps:
-                if stop.reason:
-                    exit_code = EXIT_SIGTERM if stop.reason == "SIGTERM" else EXIT_INTERRUPT
-                    break
-                action = agent.explore(obs)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                check_finite("observation", next_obs, self.global_step)
-                check_finite("reward", reward, self.global_step)
-                out = agent.observe(obs, action, float(reward), next_obs, terminated, truncated)
-                if out is not None:
-                    losses = out
-                self.global_step += 1
-                ep_return += float(reward)
-                ep_len += 1
-                for name, value in info.get("reward_terms", {}).items():
-                    ep_terms[name] = ep_terms.get(name, 0.0) + float(value)
-
-                if losses is not None and self.global_step % run.log_every == 0:
-                    ld = agent.loss_dict(losses)
-                    for k, v in ld.items():
-                        if not math.isfinite(v):
-                            raise NonFiniteError(
-                                f"{k} = {v} at step {self.global_step}: training diverged; "
-                                "the last checkpoint is kept"
-                            )
-                        writer.add_scalar(k, v, self.global_step)
-                    sps = (self.global_step - start_step) / (time.perf_counter() - self._t0)
-                    writer.add_scalar("charts/SPS", sps, self.global_step)
-
-                if terminated or truncated:
-                    self._end_episode(info, ep_return, ep_len, ep_terms, writer, ep_csv, bar)
-                    ep_return, ep_len, ep_terms = 0.0, 0, {}
-                    obs, _ = env.reset(seed=episode_seed(run.seed, self.episodes))
-                    check_finite("observation (reset)", obs, self.global_step)
-                else:
-                    obs = next_obs
-                bar.update(1)
-
-                if run.eval_every and self.global_step % run.eval_every == 0:
-                    self._eval(writer, ev_csv, bar, stop)
-                if run.checkpoint_every and self.global_step % run.checkpoint_every == 0:
-                    self.save()
-            else:
-                if run.eval_every and self.last_eval_step != self.global_step:
-                    self._eval(writer, ev_csv, bar, stop)
+            exit_code = self._loop(logs, stop)
         except KeyboardInterrupt:
             exit_code = EXIT_INTERRUPT
         except NonFiniteError as exc:
-            bar.close()
+            logs.bar.close()
             print(f"error: {exc}", file=sys.stderr)
             exit_code = EXIT_ERROR
         finally:
             for sig, handler in old_handlers.items():
                 signal.signal(sig, handler)
-            bar.close()
-            writer.close()
-            ep_csv.close()
-            ev_csv.close()
+            logs.close()
+        return self._finish(exit_code)
+
+    def _open_session(self) -> _SessionLogs:
+        """The run folder's command line and configuration written, its logs opened."""
+        from torch.utils.tensorboard import SummaryWriter
+        from tqdm import tqdm
+
+        run = self.run
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        append_command(self.run_dir, self.command)
+        (self.run_dir / "config.toml").write_text(config_toml(self.saved_run, self.algo_cfg))
+        return _SessionLogs(
+            writer=SummaryWriter(
+                str(self.run_dir / "tb"), purge_step=self.global_step if self.global_step else None
+            ),
+            episodes=CsvAppender(self.run_dir / EPISODES_CSV, EPISODE_COLUMNS),
+            evals=CsvAppender(self.run_dir / EVAL_CSV, EVAL_COLUMNS),
+            bar=tqdm(
+                total=run.total_steps,
+                initial=self.global_step,
+                disable=not run.progress,
+                dynamic_ncols=True,
+                mininterval=1.0,
+                desc=f"{run.algo} {run.task}",
+            ),
+        )
+
+    def _loop(self, logs: _SessionLogs, stop: _Stop) -> int:
+        run = self.run
+        episode = _EpisodeSums()
+        obs = self._reset()
+        while self.global_step < run.total_steps:
+            if stop.reason:
+                return EXIT_SIGTERM if stop.reason == "SIGTERM" else EXIT_INTERRUPT
+            obs = self._step(obs, episode, logs)
+            if run.eval_every and self.global_step % run.eval_every == 0:
+                self._eval(logs, stop)
+            if run.checkpoint_every and self.global_step % run.checkpoint_every == 0:
+                self.save()
+        if run.eval_every and self.last_eval_step != self.global_step:
+            self._eval(logs, stop)
+        return EXIT_OK
+
+    def _reset(self) -> np.ndarray:
+        obs, _ = self.env.reset(seed=episode_seed(self.run.seed, self.episodes))
+        check_finite("observation (reset)", obs, self.global_step)
+        return obs
+
+    def _step(self, obs: np.ndarray, episode: _EpisodeSums, logs: _SessionLogs) -> np.ndarray:
+        """One environment step and what the agent learns from it; the next observation."""
+        action = self.agent.explore(obs)
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
+        check_finite("observation", next_obs, self.global_step)
+        check_finite("reward", reward, self.global_step)
+        out = self.agent.observe(obs, action, float(reward), next_obs, terminated, truncated)
+        if out is not None:
+            self._losses = out
+        self.global_step += 1
+        episode.add(float(reward), info.get("reward_terms", {}))
+        if self._losses is not None and self.global_step % self.run.log_every == 0:
+            self._log_losses(logs.writer)
+        if terminated or truncated:
+            self._end_episode(info, episode, logs)
+            episode.clear()
+            next_obs = self._reset()
+        logs.bar.update(1)
+        return next_obs
+
+    def _log_losses(self, writer) -> None:
+        for k, v in self.agent.loss_dict(self._losses).items():
+            if not math.isfinite(v):
+                raise NonFiniteError(
+                    f"{k} = {v} at step {self.global_step}: training diverged; "
+                    "the last checkpoint is kept"
+                )
+            writer.add_scalar(k, v, self.global_step)
+        steps = self.global_step - self._session_start_step
+        writer.add_scalar("charts/SPS", steps / (time.perf_counter() - self._t0), self.global_step)
+
+    def _finish(self, exit_code: int) -> int:
+        """The final checkpoint and the session's summary line; the exit status."""
         try:
             path = self.save()
         except NonFiniteError as exc:
@@ -415,9 +411,10 @@ class Trainer:
             EXIT_ERROR: "stopped on error",
         }[exit_code]
         rec = self.recent
+        steps = self.global_step - self._session_start_step
         print(
-            f"{why}: step {self.global_step}/{run.total_steps}, {self.episodes} episodes, "
-            f"{(self.global_step - start_step) / max(wall, 1e-9):.0f} steps/s this session; "
+            f"{why}: step {self.global_step}/{self.run.total_steps}, {self.episodes} episodes, "
+            f"{steps / max(wall, 1e-9):.0f} steps/s this session; "
             f"last-100 return {_mean(rec['return']):.1f}, success {_mean(rec['success']):.2f}; "
             f"checkpoint {path}"
         )
@@ -425,43 +422,45 @@ class Trainer:
             print(f"resume with: python -m smasv_mj.train --resume {self.run_dir}")
         return exit_code
 
-    def _end_episode(self, info, ep_return, ep_len, ep_terms, writer, ep_csv, bar) -> None:
+    def _end_episode(self, info, episode: _EpisodeSums, logs: _SessionLogs) -> None:
         success = float(bool(info.get("success", False)))
         collision = float(bool(info.get("collision", False)))
         self.episodes += 1
         for k, v in (
-            ("return", ep_return),
+            ("return", episode.ret),
             ("success", success),
             ("collision", collision),
-            ("length", ep_len),
+            ("length", episode.length),
         ):
             self.recent[k].append(v)
-        s = self.global_step
-        writer.add_scalar("charts/episodic_return", ep_return, s)
-        writer.add_scalar("charts/episode_length", ep_len, s)
+        s, writer = self.global_step, logs.writer
+        writer.add_scalar("charts/episodic_return", episode.ret, s)
+        writer.add_scalar("charts/episode_length", episode.length, s)
         writer.add_scalar("charts/success_rate", _mean(self.recent["success"]), s)
         writer.add_scalar("charts/collision_rate", _mean(self.recent["collision"]), s)
         writer.add_scalar("charts/episodes", self.episodes, s)
-        for name, value in ep_terms.items():
+        for name, value in episode.terms.items():
             writer.add_scalar(f"charts/reward/{name}", value, s)
         wall = self.wall_s + time.perf_counter() - self._t0
-        ep_csv.write([s, self.episodes, ep_return, ep_len, success, collision, round(wall, 3)])
-        bar.set_postfix(
+        logs.episodes.write(
+            [s, self.episodes, episode.ret, episode.length, success, collision, round(wall, 3)]
+        )
+        logs.bar.set_postfix(
             ep=self.episodes,
-            ret=f"{ep_return:.1f}",
+            ret=f"{episode.ret:.1f}",
             succ=f"{_mean(self.recent['success']):.2f}",
             refresh=False,
         )
 
-    def _eval(self, writer, ev_csv, bar, stop=None) -> None:
+    def _eval(self, logs: _SessionLogs, stop: _Stop | None = None) -> None:
         stats = self.evaluate(stop)
         if stats is None:
             return
         for k, v in stats.items():
-            writer.add_scalar(k, v, self.global_step)
+            logs.writer.add_scalar(k, v, self.global_step)
         self.last_eval_step = self.global_step
         self._snapshot(stats)
-        ev_csv.write(
+        logs.evals.write(
             [
                 self.global_step,
                 self.episodes,
@@ -471,88 +470,57 @@ class Trainer:
                 stats["eval/collision_rate"],
             ]
         )
-        bar.write(
+        logs.bar.write(
             f"eval @ {self.global_step}: return {stats['eval/episodic_return']:.1f} "
             f"± {stats['eval/episodic_return_std']:.1f}, success {stats['eval/success_rate']:.2f}"
         )
+
+
+@dataclasses.dataclass
+class _EpisodeSums:
+    """The current training episode's return, length and summed reward terms."""
+
+    ret: float = 0.0
+    length: int = 0
+    terms: dict = dataclasses.field(default_factory=dict)
+
+    def clear(self) -> None:
+        self.ret, self.length, self.terms = 0.0, 0, {}
+
+    def add(self, reward: float, terms: dict) -> None:
+        self.ret += reward
+        self.length += 1
+        for name, value in terms.items():
+            self.terms[name] = self.terms.get(name, 0.0) + float(value)
+
+
+@dataclasses.dataclass
+class _SessionLogs:
+    """What one training session writes to: TensorBoard, the two CSV files, the progress bar."""
+
+    writer: Any
+    episodes: CsvAppender
+    evals: CsvAppender
+    bar: Any
+
+    def close(self) -> None:
+        self.bar.close()
+        self.writer.close()
+        self.episodes.close()
+        self.evals.close()
 
 
 def _mean(xs) -> float:
     return float(np.mean(xs)) if len(xs) else float("nan")
 
 
-class _CsvAppender:
-    def __init__(self, path: Path, header: list[str]):
-        new = not path.exists() or path.stat().st_size == 0
-        self.fh = open(path, "a", newline="")
-        self.w = csv.writer(self.fh)
-        if new:
-            self.w.writerow(header)
-            self.fh.flush()
-
-    def write(self, row) -> None:
-        self.w.writerow(row)
-        self.fh.flush()
-
-    def close(self) -> None:
-        self.fh.close()
-
-
-def _truncate_csv(path: Path, column: str, below: int) -> None:
-    """Keep only rows whose ``column`` < ``below`` (written before the checkpoint)."""
-    if not path.exists():
-        return
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        return
-    i = rows[0].index(column)
-    kept = [rows[0]] + [r for r in rows[1:] if r and float(r[i]) < below]
-    if len(kept) != len(rows):
-        tmp = path.with_suffix(".csv.tmp")
-        with open(tmp, "w", newline="") as fh:
-            csv.writer(fh).writerows(kept)
-        os.replace(tmp, path)
-
-
-def _rng_to_safe(state: dict) -> dict:
-    # numpy's legacy global state holds an ndarray; weights_only loading wants tensors.
-    name, key, pos, has_gauss, cached = (
-        state["numpy"]["bit_generator"],
-        state["numpy"]["state"]["key"],
-        state["numpy"]["state"]["pos"],
-        state["numpy"]["has_gauss"],
-        state["numpy"]["gauss"],
-    )
-    out = dict(state)
-    out["numpy"] = {
-        "name": name,
-        "key": torch.from_numpy(key.astype(np.int64)),
-        "pos": pos,
-        "has_gauss": has_gauss,
-        "gauss": cached,
-    }
-    return out
-
-
-def _rng_from_safe(state: dict) -> dict:
-    n = state["numpy"]
-    out = dict(state)
-    out["numpy"] = {
-        "bit_generator": n["name"],
-        "state": {"key": n["key"].numpy().astype(np.uint32), "pos": int(n["pos"])},
-        "has_gauss": int(n["has_gauss"]),
-        "gauss": float(n["gauss"]),
-    }
-    return out
-
-
 def load_checkpoint(run_dir: str | Path) -> dict[str, Any]:
+    """A run folder's (or a file's) training checkpoint, its checksum and content checked.
+
+    Raises:
+        CheckpointNotFoundError: no checkpoint there (also a ``FileNotFoundError``).
+        CheckpointError: damaged, tampered with or impossible values, naming the file.
+    """
     path = Path(run_dir)
     path = path / "checkpoint.pt" if path.is_dir() else path
-    if not path.exists():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path} is not a smasv_mj training checkpoint")
-    return ckpt
+    return load_checkpoint_file(path)
