@@ -6,26 +6,122 @@ grounding, leaving the chart, goal reached: dm_env discount 0); ``truncated`` is
 (discount 1), so learners bootstrap the final observation exactly when they should.
 ``info`` carries ``reward_terms`` every step and ``outcome``, ``success``, ``collision`` at the
 end of an episode.
+
+The observation Box is finite wherever a channel is bounded by construction
+(:data:`CHANNEL_BOUNDS`; a channel not listed there, or a velocity, stays (-inf, inf)). Where a
+task's time limit is the same every episode (a fixed route, or a scenario file's
+``time_limit``), ``env.max_episode_steps`` is its number of control steps and the registered
+ids carry it (``gymnasium.make(id).spec.max_episode_steps``); with random routes it is None.
+
+The ids are registered by :mod:`smasv_mj.envs` (importing this module does it too); a fresh
+process resolves them with ``gymnasium.make("smasv_mj.envs:smasv_mj/EnvTrain-v0")``.
 """
 
 from __future__ import annotations
+
+import math
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-ENV_ID_PREFIX = "smasv_mj/"
+from smasv_mj.envs import ENV_ID_PREFIX, env_id, register_envs
+from smasv_mj.tasks.navigation import TARGET_DISTANCE_CAP
+from smasv_mj.tasks.world import OWN_SHIP
 
-
-def env_id(task_name: str) -> str:
-    """gymnasium id of a registered task: ``env_train`` -> ``smasv_mj/EnvTrain-v0``."""
-    camel = "".join(part[:1].upper() + part[1:] for part in task_name.replace("-", "_").split("_"))
-    return f"{ENV_ID_PREFIX}{camel}-v0"
+__all__ = [
+    "CHANNEL_BOUNDS",
+    "ENV_ID_PREFIX",
+    "SmasvEnv",
+    "env_id",
+    "flatten",
+    "make",
+    "make_registered",
+    "observation_bounds",
+    "register_all",
+]
 
 
 def flatten(observation) -> np.ndarray:
     """A task observation (OrderedDict of arrays) as one float32 vector, in key order."""
     return np.concatenate([np.asarray(v, dtype=np.float32).ravel() for v in observation.values()])
+
+
+def _lidar_bounds(task, physics):
+    # ranges in [0, cutoff] (no hit reads the cutoff), divided by the radar radius
+    return 0.0, physics.lidar_range_m(OWN_SHIP) / task.config.reward.radar_radius_m
+
+
+CHANNEL_BOUNDS = {
+    "relative": {
+        # distance / position scale saturated at the cap, sin and cos of the bearing error
+        "target": lambda task, physics: ([0.0, -1.0, -1.0], [TARGET_DISTANCE_CAP, 1.0, 1.0]),
+        "lidar": _lidar_bounds,
+        "proximity": lambda task, physics: (0.0, 1.0),  # exp(-gap / L), gap >= 0
+        # the rudder follows a command clipped to +-1 x the maximum command
+        "rudder": lambda task, physics: (-1.0, 1.0),
+        # "velocity" (u, v over the service speed, r L / speed) has no a priori bound
+    },
+    "paper": {
+        # positions are chart coordinates over a scale: no a priori bound
+        "lidar": _lidar_bounds,
+    },
+}
+"""Observation variant -> channel -> ``(task, physics) -> (low, high)`` (scalars or one value
+per element). A dm_env spec that declares bounds (``BoundedArraySpec``) wins over this table."""
+
+
+def observation_bounds(dm_env) -> tuple[np.ndarray, np.ndarray]:
+    """Per-element (low, high) of a task's flattened observation, float32; -inf/inf where a
+    channel is not bounded by construction."""
+    task, physics = dm_env.task, dm_env.physics
+    table = CHANNEL_BOUNDS.get(task.config.observation, {})
+    lows, highs = [], []
+    for key, spec in dm_env.observation_spec().items():
+        n = int(np.prod(spec.shape))
+        if hasattr(spec, "minimum") and hasattr(spec, "maximum"):
+            lo, hi = spec.minimum, spec.maximum
+        elif key in table:
+            lo, hi = table[key](task, physics)
+        else:
+            lo, hi = -np.inf, np.inf
+        lows.append(np.broadcast_to(np.asarray(lo, np.float64), spec.shape).ravel())
+        highs.append(np.broadcast_to(np.asarray(hi, np.float64), spec.shape).ravel())
+        assert lows[-1].size == n
+    return (
+        np.concatenate(lows).astype(np.float32),
+        np.concatenate(highs).astype(np.float32),
+    )
+
+
+def fixed_episode_steps(dm_env) -> int | None:
+    """Control steps until the time limit when it is the same every episode, else None.
+
+    The time limit is a scenario file's ``time_limit`` or, for a fixed route,
+    ``max(time_limit_min_s, time_limit_factor x route length / speed)`` (as the task sets it
+    at each reset); the count replays the physics clock (the task truncates once
+    ``physics.time() >= limit`` after a control step)."""
+    task, physics = dm_env.task, dm_env.physics
+    world, cfg = task.world, task.config
+    scenario = world.scenario
+    if scenario is not None and scenario.time_limit_s is not None:
+        limit = float(scenario.time_limit_s)
+    elif world.random_routes:
+        return None
+    else:
+        own = world.own
+        length = float(np.sum(np.linalg.norm(np.diff(own.waypoints, axis=0), axis=1)))
+        limit = max(cfg.time_limit_min_s, cfg.time_limit_factor * length / max(own.speed, 0.5))
+    dt = float(physics.model.opt.timestep)
+    n_sub = round(dm_env.control_timestep() / dt)
+    if not (math.isfinite(limit) and limit / (n_sub * dt) < 1e7):
+        return None
+    t, steps = 0.0, 0
+    while t < limit:
+        for _ in range(n_sub):
+            t += dt
+        steps += 1
+    return steps
 
 
 class SmasvEnv(gymnasium.Env):
@@ -43,9 +139,11 @@ class SmasvEnv(gymnasium.Env):
         self.render_mode = render_mode
         spec = self._env.observation_spec()
         self.observation_keys = tuple(spec.keys())
-        size = int(sum(int(np.prod(s.shape)) for s in spec.values()))
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
+        low, high = observation_bounds(self._env)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.max_episode_steps = fixed_episode_steps(self._env)
+        """Control steps per episode when the time limit is fixed, else None."""
 
     @property
     def dm_env(self):
@@ -82,19 +180,22 @@ def make(task_name: str = "env_train", seed: int | None = None, **task_kwargs) -
     return SmasvEnv(task_name, seed=seed, **task_kwargs)
 
 
-def register_all() -> None:
-    """Register one gymnasium id per task in ``smasv_mj.ALL_TASKS`` (idempotent)."""
-    from smasv_mj.tasks import ALL_TASKS
+def make_registered(task_name: str = "env_train", **kwargs) -> gymnasium.Env:
+    """What a registered id builds: :class:`SmasvEnv`, inside ``TimeLimit`` when the task's time
+    limit is fixed (both end the episode at the same step; the wrapper makes
+    ``env.spec.max_episode_steps`` say so)."""
+    env = SmasvEnv(task_name, **kwargs)
+    if env.max_episode_steps is not None:
+        return gymnasium.wrappers.TimeLimit(env, env.max_episode_steps)
+    return env
 
-    for name in ALL_TASKS:
-        gid = env_id(name)
-        if gid not in gymnasium.registry:
-            gymnasium.register(
-                id=gid,
-                entry_point="smasv_mj.tasks.gym:SmasvEnv",
-                kwargs={"task_name": name},
-                disable_env_checker=False,
-            )
+
+make_registered.metadata = SmasvEnv.metadata
+
+
+def register_all() -> list[str]:
+    """Register one gymnasium id per task in ``smasv_mj.ALL_TASKS`` (idempotent)."""
+    return register_envs()
 
 
 register_all()
