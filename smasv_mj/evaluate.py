@@ -500,11 +500,27 @@ def main(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        evaluate(args)
+        results = evaluate(args)
     except (FileNotFoundError, ValueError) as exc:
         print(f"evaluate: {exc}", file=sys.stderr)
         return 2
+    failed = failed_tasks(results)
+    if failed:
+        print(f"evaluate: {len(failed)} task(s) failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
+
+
+def failed_tasks(results) -> list[str]:
+    """Names of the tasks whose section recorded an error (the exit status is 1 if any)."""
+    if not isinstance(results, dict):
+        return []
+    return [
+        name
+        for section in ("areas", "colregs", "multi_ship")
+        for name, res in (results.get(section) or {}).items()
+        if isinstance(res, dict) and res.get("error")
+    ]
 
 
 if __name__ == "__main__":
