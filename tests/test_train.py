@@ -185,7 +185,7 @@ def test_a_signalled_run_checkpoints_and_resumes(sig, code, tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == code, err[-2000:]
-    assert "resume with: python -m smasv_mj.train --resume" in out
+    assert f"resume with: {sys.executable} -m smasv_mj.train --resume {run_dir}" in out
     c1 = load_checkpoint(run_dir)
     step = c1["counters"]["global_step"]
     assert step >= 100 and c1["agent"]["buffer"]["size"] == step

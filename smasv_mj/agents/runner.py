@@ -419,7 +419,8 @@ class Trainer:
             f"checkpoint {path}"
         )
         if exit_code in (EXIT_SIGTERM, EXIT_INTERRUPT):
-            print(f"resume with: python -m smasv_mj.train --resume {self.run_dir}")
+            # the interpreter that ran this, so the hint works outside an activated venv
+            print(f"resume with: {sys.executable} -m smasv_mj.train --resume {self.run_dir}")
         return exit_code
 
     def _end_episode(self, info, episode: _EpisodeSums, logs: _SessionLogs) -> None:
