@@ -39,6 +39,7 @@ setup(
     package_data={
         # the shipped policy and its model card (load_policy("pretrained"))
         "smasv_mj.agents.pretrained": ["*.pt", "*.md"],
+        "smasv_mj.sim": ["hydro_kernel.c"],  # compiled on first use (smasv_mj/sim/kernel.py)
         **{pkg: ["*"] for pkg in DATA_PACKAGES},
     },
     exclude_package_data={pkg: ["*.pyc"] for pkg in DATA_PACKAGES},

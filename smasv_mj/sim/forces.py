@@ -24,17 +24,31 @@ after a contact they return to rest within seconds.
 
 Frames: MuJoCo's hull body has x forward, y port, z up; Fossen's v is to starboard and r is
 starboard-positive, so ``v = -v_y(mj)`` and ``r = -omega_z(mj)`` (``smasv_mj.units``).
+
+Backends. :meth:`HydroForces.apply` below is the reference, a Python callback that costs a
+Python call per physics step. ``smasv_mj/sim/hydro_kernel.c`` is the same arithmetic in C,
+installed as a native ``mjcb_control`` (no Python per physics step) and bit-identical to it
+(``tests/test_hydro_kernel.py``). The C kernel is used whenever it builds
+(:mod:`smasv_mj.sim.kernel`); otherwise, with ``SMASV_HYDRO_PURE=1``, or with
+``backend="python"``, the Python callback runs. :attr:`HydroForces.backend` says which and why.
+
+Both backends also record, per hull, whether the hull was in a contact at any physics step
+(:meth:`HydroForces.touched`): the contacts the callback sees are those of the state the
+physics step started from, the ones ``mj_step`` leaves in ``mjData`` when it returns.
 """
 
 from __future__ import annotations
 
-import contextlib
+import ctypes
 import math
+import weakref
 from dataclasses import dataclass
 
 import mujoco
+import numpy as np
 
 from smasv_mj.hydro import HullParameters, ScalarHull, paper_hull
+from smasv_mj.sim import kernel
 from smasv_mj.units import GRAVITY
 
 HEAVE_ROLL_PITCH_DAMPING_RATIO = 0.5
@@ -82,18 +96,41 @@ def _id(model, kind, name: str) -> int:
     return i
 
 
+BACKENDS = ("auto", "c", "python")
+"""``auto``: the C kernel when it builds, else Python; ``c``: the C kernel or an error."""
+
+_BOUND: dict[int, int] = {}
+"""Model address -> address of the hull table the C kernel has registered for it."""
+
+_NESTED = object()
+
+
+def _unbind(lib, model_addr: int, table_addr: int) -> None:
+    lib.smasv_hydro_unbind(model_addr, table_addr)
+    if _BOUND.get(model_addr) == table_addr:
+        del _BOUND[model_addr]
+
+
 class HydroForces:
     """Fossen forces for every hull of one model; a callable for ``mujoco.set_mjcb_control``.
 
     It acts only on the model it was built for (identity check); on any other model it hands
-    over to whatever callback was installed before it.
+    over to whatever callback was installed before it. :meth:`installed` installs the C
+    kernel when this object runs on it (``backend`` starts with ``"C kernel"``): the kernel
+    registers this model's hulls (a table of models, so several physics objects in one
+    process each keep theirs) and hands any other model to the C callback installed before
+    it. C cannot call a Python callback: when one is installed already, :meth:`installed`
+    runs this object's Python callback instead (identical numbers) and chains to it.
     """
 
     def __init__(
         self,
         model: mujoco.MjModel,
         params: dict[str, HullParameters] | HullParameters | None = None,
+        backend: str = "auto",
     ):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.model = model
         names = ship_names_in(model)
         if not names:
@@ -104,7 +141,82 @@ class HydroForces:
             self._make(model, n, params[n] if isinstance(params, dict) else params) for n in names
         ]
         self._previous = None
+        self._previous_is_c = False
         self.g_z = float(model.opt.gravity[2])
+        self._touched = np.zeros(len(self._hulls), np.int32)
+        self._hull_index = {h.name: k for k, h in enumerate(self._hulls)}
+        self._lib = None
+        if backend == "python":
+            self._backend = "Python (backend='python' asked for)"
+        else:
+            lib = kernel.load()
+            if lib is None:
+                if backend == "c":
+                    raise RuntimeError(f"backend='c': {kernel.unavailable_reason()}")
+                self._backend = f"Python ({kernel.unavailable_reason()})"
+            else:
+                self._lib = lib
+                self._backend = "C kernel"
+                self._table = self._c_table()
+                self._model_addr = int(model._address)
+                self._table_addr = ctypes.addressof(self._table)
+                weakref.finalize(self, _unbind, lib, self._model_addr, self._table_addr)
+        self.last_backend = None
+        """The backend the last :meth:`installed` block ran (the C kernel may give way)."""
+
+    def _c_table(self):
+        table = (kernel.HullRecord * len(self._hulls))()
+        for rec, h in zip(table, self._hulls, strict=True):
+            hm = h.model
+            p = hm.params
+            for name in kernel.COEFFICIENTS:
+                setattr(rec, name, float(getattr(hm, name)))
+            rec.K[:] = [float(x) for row in hm.K for x in row]
+            rec.thrust, rec.res_a, rec.res_b = hm.thrust, hm.res_a, hm.res_b
+            rec.res_u0, rec.thrust_max = hm._res_u0, hm.thrust_max
+            rec.speed_gain, rec.thrust_tau = hm.speed_gain, hm.thrust_tau
+            rec.max_rudder = p.max_rudder_rad
+            rec.rudder_tau = p.rudder_time_constant_s
+            rec.rudder_rate = p.rudder_rate_rad_s
+            for name in ("z0", "k_z", "c_z", "k_roll", "c_roll", "k_pitch", "c_pitch"):
+                setattr(rec, name, getattr(h, name))
+            rec.qpos, rec.dof, rec.act, rec.body = h.qpos, h.dof, h.act, h.body
+            rec.ctrl_cmd, rec.ctrl_rate = h.ctrl_cmd, h.ctrl_rate
+            rec.act_thrust, rec.ctrl_speed = h.act_thrust, h.ctrl_speed
+            rec.ctrl_thrust = h.ctrl_thrust
+            rec.pad = 0
+        return table
+
+    @property
+    def backend(self) -> str:
+        """``"C kernel"``, or ``"Python (<why>)"``."""
+        return self._backend
+
+    def _bind(self) -> None:
+        if _BOUND.get(self._model_addr) != self._table_addr:
+            slot = self._lib.smasv_hydro_bind(
+                self._model_addr,
+                self._table_addr,
+                len(self._hulls),
+                self.g_z,
+                self._touched.ctypes.data,
+            )
+            if slot < 0:
+                raise RuntimeError("the C hydrodynamics kernel's model table is full")
+            _BOUND[self._model_addr] = self._table_addr
+
+    # Contacts ------------------------------------------------------------------------------
+    def clear_contacts(self) -> None:
+        """Forget the recorded contacts (see :meth:`touched`)."""
+        self._touched[:] = 0
+
+    def touched(self, name: str) -> bool:
+        """Whether hull ``name`` was in a contact at a physics step since :meth:`clear_contacts`."""
+        return bool(self._touched[self._hull_index[name]])
+
+    def forget_contact(self, name: str) -> None:
+        """Forget the recorded contacts of hull ``name`` only."""
+        self._touched[self._hull_index[name]] = 0
 
     @staticmethod
     def _make(model, name: str, p: HullParameters) -> _Hull:
@@ -182,7 +294,10 @@ class HydroForces:
     def __call__(self, m, d) -> None:
         if m is not self.model:
             if self._previous is not None:
-                self._previous(m, d)
+                if self._previous_is_c:
+                    self._previous(m._address, d._address)
+                else:
+                    self._previous(m, d)
             return
         self.apply(d)
 
@@ -231,18 +346,74 @@ class HydroForces:
             qfrc[j + 3] = -h.k_roll * roll - h.c_roll * qvel[j + 3]
             qfrc[j + 4] = -h.k_pitch * pitch - h.c_pitch * qvel[j + 4]
             qfrc[j + 5] = -N
+        ncon = d.ncon
+        if ncon:
+            geoms = d.contact.geom[:ncon].ravel()
+            touching = set(self.model.geom_bodyid[geoms[geoms >= 0]].tolist())
+            for k, h in enumerate(self._hulls):
+                if h.body in touching:
+                    self._touched[k] = 1
 
-    @contextlib.contextmanager
+    def enter(self):
+        """Install the callback as ``mjcb_control``; returns the token for :meth:`exit`.
+
+        The C kernel when this object runs on it and the callback installed now is none, a
+        C function or the kernel itself; the Python callback otherwise.
+        """
+        previous = mujoco.get_mjcb_control()
+        lib = self._lib
+        if lib is not None:
+            cb = kernel.callback()
+            if previous is cb:  # already installed (another physics object's block)
+                self._bind()
+                self.last_backend = self._backend
+                return _NESTED
+            addr = kernel.c_address(previous) if previous is not None else None
+            if previous is None or addr is not None:
+                self._bind()
+                before = lib.smasv_hydro_get_previous()
+                lib.smasv_hydro_set_previous(addr)
+                mujoco.set_mjcb_control(cb)
+                self.last_backend = self._backend
+                return previous, True, before
+        if previous is self:
+            return _NESTED
+        self._previous = previous
+        self._previous_is_c = kernel.c_address(previous) is not None
+        self.last_backend = (
+            "Python (a Python mjcb_control was installed: C cannot call it)"
+            if lib is not None
+            else self._backend
+        )
+        mujoco.set_mjcb_control(self)
+        return previous, False, None
+
+    def exit(self, token) -> None:
+        """Restore the callback :meth:`enter` found."""
+        if token is _NESTED:
+            return
+        previous, used_c, before = token
+        mujoco.set_mjcb_control(previous)
+        if used_c:
+            self._lib.smasv_hydro_set_previous(before)
+        else:
+            self._previous = None
+            self._previous_is_c = False
+
     def installed(self):
         """Install as ``mjcb_control`` for the duration of the block; always restore."""
-        previous = mujoco.get_mjcb_control()
-        if previous is self:
-            yield self
-            return
-        self._previous = previous
-        mujoco.set_mjcb_control(self)
-        try:
-            yield self
-        finally:
-            mujoco.set_mjcb_control(previous)
-            self._previous = None
+        return _Installed(self)
+
+
+class _Installed:
+    __slots__ = ("_hydro", "_token")
+
+    def __init__(self, hydro: HydroForces):
+        self._hydro = hydro
+
+    def __enter__(self) -> HydroForces:
+        self._token = self._hydro.enter()
+        return self._hydro
+
+    def __exit__(self, *exc) -> None:
+        self._hydro.exit(self._token)

@@ -11,6 +11,10 @@ it gives the ship, so a posed ship holds that speed until told otherwise.
 The hydrodynamics callback is installed only around :meth:`ShipPhysics.step` and uses
 ``mj_step`` directly (dm_control's ``legacy_step`` would run the callback at the end of the
 previous step, so the first substep after a new command or a reset would see stale forces).
+The callback is the compiled kernel when it builds (``physics.hydro.backend`` says which;
+``hydro_backend="python"`` or ``SMASV_HYDRO_PURE=1`` selects the Python one, same numbers):
+then a control step of ``n`` physics steps is one ``mj_step(m, d, n)`` call with no Python
+inside it.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ import math
 
 import mujoco
 import numpy as np
+from absl import logging
 from dm_control.mujoco import engine, wrapper
+from dm_control.rl import control as _control
 
 from smasv_mj.hydro import HullParameters
 from smasv_mj.scene.hull import N_BEAMS
@@ -33,7 +39,7 @@ def nu_from_free_joint(qpos_quat, qvel6) -> tuple[float, float, float]:
     MuJoCo's free-joint linear velocity is in the world frame, its angular velocity in the
     body frame (x fwd, y port, z up); Fossen's v is to starboard and r starboard-positive.
     """
-    w, x, y, z = (float(q) for q in qpos_quat)
+    w, x, y, z = map(float, qpos_quat)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     c, s = math.cos(yaw), math.sin(yaw)
     vx, vy = float(qvel6[0]), float(qvel6[1])
@@ -49,34 +55,38 @@ class ShipPhysics(engine.Physics):
     """
 
     _hull_params = None
+    _hydro_backend = "auto"
 
     @classmethod
-    def from_model(cls, model, hull_params=None):
-        """A named constructor from a ``wrapper.MjModel`` (and optional hull parameters)."""
+    def from_model(cls, model, hull_params=None, hydro_backend="auto"):
+        """A named constructor from a ``wrapper.MjModel`` (and optional hull parameters;
+        ``hydro_backend``: ``"auto"``, ``"c"`` or ``"python"``, see :class:`HydroForces`)."""
         obj = cls.__new__(cls)
         obj._hull_params = hull_params
+        obj._hydro_backend = hydro_backend
         obj.__init__(wrapper.MjData(model))
         return obj
 
     @classmethod
-    def from_xml_string(cls, xml_string, assets=None, hull_params=None):
+    def from_xml_string(cls, xml_string, assets=None, hull_params=None, hydro_backend="auto"):
         """A named constructor from an MJCF string (and optional hull parameters)."""
         model = wrapper.MjModel.from_xml_string(xml_string, assets=assets)
-        return cls.from_model(model, hull_params=hull_params)
+        return cls.from_model(model, hull_params=hull_params, hydro_backend=hydro_backend)
 
     def copy(self, share_model=False):
-        """A copy of this Physics (same hull parameters)."""
+        """A copy of this Physics (same hull parameters and hydrodynamics backend)."""
         new_data = self.data._make_copy(share_model=share_model)
         new_obj = self.__class__.__new__(self.__class__)
         new_obj._warnings_cause_exception = True
         new_obj._hull_params = self._hull_params
+        new_obj._hydro_backend = self._hydro_backend
         new_obj._reload_from_data(new_data)
         return new_obj
 
     def _reload_from_data(self, data):
         super()._reload_from_data(data)
         params = self._hull_params
-        self._hydro = HydroForces(self.model.ptr, params)
+        self._hydro = HydroForces(self.model.ptr, params, self._hydro_backend)
         self._index = {}
         for name in self._hydro.hulls:
             body = self.model.ptr.body(f"{name}/hull")
@@ -103,11 +113,30 @@ class ShipPhysics(engine.Physics):
                 int(self.model.ptr.actuator(f"{name}/speed_cmd").id),
                 int(self.model.ptr.actuator_actadr[self.model.ptr.actuator(f"{name}/thrust").id]),
             )
+        # The accessors run several times per control step: they read numpy views of the raw
+        # mjData arrays taken once here (MuJoCo never reallocates them for a given mjData).
+        d = self.data.ptr
+        self._raw = (self.model.ptr, d)
+        self._qpos, self._qvel, self._act, self._ctrl = d.qpos, d.qvel, d.act, d.ctrl
+        self._sensordata = d.sensordata
+        self._set_hydro(self._hydro)
+
+    def _set_hydro(self, hydro: HydroForces) -> None:
+        self._hydro = hydro
+        self._rudder_limit = {n: hydro.params(n).max_rudder_rad for n in hydro.hulls}
 
     def set_hull_parameters(self, params: HullParameters | dict[str, HullParameters]) -> None:
         """Use other hull parameters (one for all ships, or per ship name)."""
+        hydro = HydroForces(self.model.ptr, params, self._hydro_backend)
         self._hull_params = params
-        self._hydro = HydroForces(self.model.ptr, params)
+        self._set_hydro(hydro)
+
+    def set_hydro_backend(self, backend: str) -> None:
+        """Run the hydrodynamics on ``"auto"``, ``"c"`` (the C kernel or an error) or
+        ``"python"`` (benchmarks and tests compare them)."""
+        hydro = HydroForces(self.model.ptr, self._hull_params, backend)
+        self._hydro_backend = backend
+        self._set_hydro(hydro)
 
     @property
     def hydro(self) -> HydroForces:
@@ -119,15 +148,32 @@ class ShipPhysics(engine.Physics):
 
         ``after_each(data)``, if given, runs after every physics step (one ``mj_step`` call
         each then, instead of one call for all ``nstep``); ``data`` is the raw ``MjData``.
+        A new MuJoCo warning raises ``PhysicsError`` (dm_control's ``check_invalid_state``,
+        written out here: it runs once per control step).
         """
-        m, d = self.model.ptr, self.data.ptr
-        with self.check_invalid_state(), self._hydro.installed():
+        m, d = self._raw
+        hydro = self._hydro
+        np.copyto(self._warnings_before, self._warnings)
+        token = hydro.enter()
+        try:
             if after_each is None:
                 mujoco.mj_step(m, d, nstep)
             else:
                 for _ in range(nstep):
                     mujoco.mj_step(m, d)
                     after_each(d)
+        finally:
+            hydro.exit(token)
+        new = np.greater(self._warnings, self._warnings_before, out=self._new_warnings)
+        if new.any():
+            self._raise_new_warnings()
+
+    def _raise_new_warnings(self) -> None:
+        names = np.compress(self._new_warnings, list(mujoco.mjtWarning.__members__))
+        message = engine._INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
+        if self._warnings_cause_exception:
+            raise _control.PhysicsError(message)
+        logging.warning(message)
 
     # Named accessors --------------------------------------------------------------------
     def ship_names(self) -> tuple[str, ...]:
@@ -141,13 +187,13 @@ class ShipPhysics(engine.Physics):
     def position_xy(self, name: str) -> tuple[float, float]:
         """World (ENU) position of the hull origin (midships, waterline): (x east, y north) m."""
         i = self._index[name][0]
-        q = self.data.qpos
-        return float(q[i]), float(q[i + 1])
+        x, y = self._qpos[i : i + 2].tolist()
+        return x, y
 
     def heading(self, name: str) -> float:
         """NED heading psi, clockwise from north, rad in [0, 2 pi)."""
         i = self._index[name][0]
-        w, x, y, z = (float(a) for a in self.data.qpos[i + 3 : i + 7])
+        w, x, y, z = self._qpos[i + 3 : i + 7].tolist()
         return float(yaw_to_heading(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
 
     def eta(self, name: str) -> tuple[float, float, float]:
@@ -158,7 +204,9 @@ class ShipPhysics(engine.Physics):
     def nu(self, name: str) -> tuple[float, float, float]:
         """Fossen's body-frame nu: (u fwd m/s, v stbd m/s, r stbd-positive rad/s)."""
         i, j = self._index[name][0], self._index[name][1]
-        return nu_from_free_joint(self.data.qpos[i + 3 : i + 7], self.data.qvel[j : j + 6])
+        return nu_from_free_joint(
+            self._qpos[i + 3 : i + 7].tolist(), self._qvel[j : j + 6].tolist()
+        )
 
     def speed(self, name: str) -> float:
         """Speed over ground, m/s."""
@@ -167,33 +215,33 @@ class ShipPhysics(engine.Physics):
 
     def rudder_angle(self, name: str) -> float:
         """Actual rudder angle, rad (positive turns the ship to starboard)."""
-        return float(self.data.act[self._index[name][2]])
+        return float(self._act[self._index[name][2]])
 
     def rudder_command(self, name: str) -> float:
         """Commanded rudder angle, rad (positive to starboard), as last set."""
-        return float(self.data.ctrl[self._index[name][3]])
+        return float(self._ctrl[self._index[name][3]])
 
     def set_rudder_command(self, name: str, delta_rad: float) -> None:
         """Command the rudder (rad, + to starboard); the steering gear saturates and rate-limits."""
         if not math.isfinite(delta_rad):
             raise ValueError(f"rudder command must be finite, got {delta_rad!r}")
-        lim = self._hydro.params(name).max_rudder_rad
-        self.data.ctrl[self._index[name][3]] = min(lim, max(-lim, float(delta_rad)))
+        lim = self._rudder_limit[name]
+        self._ctrl[self._index[name][3]] = min(lim, max(-lim, float(delta_rad)))
 
     def speed_command(self, name: str) -> float:
         """Commanded speed through the water, m/s, as last set."""
-        return float(self.data.ctrl[self._index[name][6]])
+        return float(self._ctrl[self._index[name][6]])
 
     def set_speed_command(self, name: str, speed_ms: float) -> None:
         """Command a speed through the water (m/s, >= 0); the speed controller and the engine
         follow it (``HullParameters`` speed-control fields)."""
         if not math.isfinite(speed_ms) or speed_ms < 0.0:
             raise ValueError(f"speed command must be finite and >= 0, got {speed_ms!r}")
-        self.data.ctrl[self._index[name][6]] = float(speed_ms)
+        self._ctrl[self._index[name][6]] = float(speed_ms)
 
     def thrust(self, name: str) -> float:
         """Effective propeller thrust, N."""
-        return float(self.data.act[self._index[name][7]])
+        return float(self._act[self._index[name][7]])
 
     def lidar_range_m(self, name: str) -> float:
         """Range limit of the ship's rangefinders (radar radius), m."""
@@ -204,7 +252,7 @@ class ShipPhysics(engine.Physics):
         adr, cutoff = self._index[name][4], self._index[name][5]
         if adr < 0:
             raise ValueError(f"ship {name!r} was built without lidar")
-        out = np.array(self.data.sensordata[adr : adr + N_BEAMS])
+        out = self._sensordata[adr : adr + N_BEAMS].copy()
         out[out < 0.0] = cutoff
         return out
 

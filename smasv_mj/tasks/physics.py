@@ -4,8 +4,10 @@ Lidar is computed once per control step, not every physics step: the rangefinder
 switched off (``mjDSBL_SENSOR``) for the substeps, and after the last one the position stage
 and the position sensors run once for the *current* state (the agent's observation reads
 that state). ``python -m smasv_mj.bench lidar`` measures the saving. Contacts, in contrast, are
-read after every physics step (``in_contact``): a hull can hit a cylinder and bounce clear
-within one control step.
+read at every physics step (``in_contact``): a hull can hit a cylinder and bounce clear
+within one control step. The hydrodynamics callback records them (a flag per hull, set inside
+each physics step from the contacts of the state it started from, the contacts ``mj_step``
+leaves behind), so the check costs no Python call per physics step.
 """
 
 from __future__ import annotations
@@ -28,12 +30,12 @@ class NavigationPhysics(ShipPhysics):
         m = self.model.ptr
         self._hull_body = {name: int(m.body(f"{name}/hull").id) for name in self.ship_names()}
         self._sensors_per_control_step = True
-        self._touched: set[str] = set()  # hulls in contact during the last step() call
         # Unknown obstacles are static geoms moved every episode (place_cylinder). MuJoCo's
         # static-geometry midphase tree is built at compile time and would never pair a hull
         # with a moved cylinder; with a handful of colliding geoms (islands never collide)
         # the all-pairs broadphase costs nothing measurable (~2 %). Rays are not affected.
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
+        self._opt = m.opt
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics steps; the lidar is evaluated once, for the final state.
@@ -41,18 +43,19 @@ class NavigationPhysics(ShipPhysics):
         Contacts are read after every physics step: a hull that touches a cylinder inside a
         control step and bounces clear by its end has still collided (``in_contact``).
         """
-        m, d = self.model.ptr, self.data.ptr
-        self._touched = set()
-        if self._sensors_per_control_step:
-            m.opt.disableflags |= _SENSOR_OFF
+        self._hydro.clear_contacts()  # it records the hulls in contact at each physics step
+        if not self._sensors_per_control_step:
+            super().step(nstep)
+            return
+        opt = self._opt
+        opt.disableflags |= _SENSOR_OFF
         try:
-            # mj_step's contacts are those of the state it started from.
-            super().step(nstep, after_each=self._record_contacts)
+            super().step(nstep)
         finally:
-            m.opt.disableflags &= ~_SENSOR_OFF
-        if self._sensors_per_control_step:
-            mujoco.mj_fwdPosition(m, d)
-            mujoco.mj_sensorPos(m, d)
+            opt.disableflags &= ~_SENSOR_OFF
+        m, d = self._raw
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_sensorPos(m, d)
 
     def set_sensors_every_substep(self, flag: bool) -> None:
         """Evaluate the rangefinders inside every physics step (benchmarks compare the two)."""
@@ -68,11 +71,11 @@ class NavigationPhysics(ShipPhysics):
     ) -> None:
         """Place ship ``name`` at world (x east, y north) metres, NED heading, surge speed."""
         self.set_pose(name, x_m, y_m, heading_rad, speed_ms)
-        self._touched.discard(name)
+        self._hydro.forget_contact(name)
 
     def reset(self, keyframe_id=None) -> None:
         super().reset(keyframe_id)
-        self._touched = set()
+        self._hydro.clear_contacts()
 
     def place_cylinder(self, geom_name: str, x_m: float, y_m: float, radius_m: float) -> None:
         """Move a static cylinder geom and set its radius (unknown obstacles, per episode)."""
@@ -88,10 +91,6 @@ class NavigationPhysics(ShipPhysics):
         m.geom_rbound[gid] = math.hypot(radius_m, half_height)
         m.geom_aabb[gid, 3:6] = (radius_m, radius_m, half_height)
 
-    def _record_contacts(self, d) -> None:
-        if d.ncon:
-            self._touched |= self._hulls_in(d)
-
     def _hulls_in(self, d) -> set[str]:
         """Names of the ships whose hull is in one of ``d``'s current contacts."""
         bodies = self.model.ptr.geom_bodyid
@@ -101,7 +100,7 @@ class NavigationPhysics(ShipPhysics):
     def in_contact(self, name: str) -> bool:
         """Whether ship ``name``'s hull touches anything (another hull, a cylinder) now, or
         touched it at any physics step of the last ``step`` call."""
-        if name in self._touched:
+        if self._hydro.touched(name):
             return True
         d = self.data.ptr
         return bool(d.ncon) and name in self._hulls_in(d)
