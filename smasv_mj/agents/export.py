@@ -15,9 +15,7 @@ validation episodes before the chosen one is evaluated once on the held-out ones
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import platform
 import sys
 import time
 from pathlib import Path
@@ -27,7 +25,15 @@ import torch
 
 from smasv_mj.agents.common import atomic_torch_save
 from smasv_mj.agents.envs import make_env
+from smasv_mj.agents.evaluation_stats import episode_row, summarize
+from smasv_mj.agents.model_card import CardInputs, model_card
 from smasv_mj.agents.policy import PRETRAINED_PATH, Policy, policy_meta_from_checkpoint
+from smasv_mj.agents.run_folder import (
+    commands,
+    first_eval_reaching,
+    snapshot_path,
+    snapshot_steps,
+)
 from smasv_mj.agents.runner import episode_seed, load_checkpoint
 
 EXPORT_STREAM = 2  # episode-seed stream: not training (0), not in-training evaluation (1)
@@ -81,8 +87,7 @@ def evaluate_policy(
     episode ``i`` is seeded ``episode_seed(seed, i, stream)``. ``stats["per_episode"]`` lists
     every episode's outcome."""
     env = make_env(task, seed=seed, **(task_options or {}))
-    returns, lengths, success, collision, clearance = [], [], [], [], []
-    per_episode = []
+    rows = []
     for i in range(episodes):
         ep_seed = episode_seed(seed, i, stream=stream)
         obs, _ = env.reset(seed=ep_seed)
@@ -100,73 +105,21 @@ def evaluate_policy(
             done = term or trunc
             if cylinders is not None:
                 closest = min(closest, _clearance_m(env, cylinders))
-        returns.append(total)
-        lengths.append(n)
-        success.append(bool(info.get("success", False)))
-        collision.append(bool(info.get("collision", False)))
-        clearance.append(closest)
-        per_episode.append(
-            {
-                "episode": i,
-                "seed": int(ep_seed),
-                "outcome": "success"
-                if success[-1]
-                else ("collision" if collision[-1] else "time-out"),
-                "steps": n,
-                "return": total,
-                "closest_m": closest,
-                "command_change": change / max(n - 1, 1),
-            }
+        rows.append(
+            episode_row(
+                i,
+                ep_seed,
+                success=bool(info.get("success", False)),
+                collision=bool(info.get("collision", False)),
+                steps=n,
+                episode_return=total,
+                closest_m=closest,
+                command_change=change / max(n - 1, 1),
+            )
         )
-    stats = {
-        "episodes": episodes,
-        "seed_stream": stream,
-        "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)),
-        "length_mean": float(np.mean(lengths)),
-        # Mean |a_t - a_(t-1)| between decisions as a fraction of the action range: how much
-        # the command dithers (a steering gear's rate limit averages a flipping command away).
-        "command_change_mean": float(np.mean([e["command_change"] for e in per_episode])),
-        "success_rate": float(np.mean(success)),
-        "collision_rate": float(np.mean(collision)),
-        "conditions": task_conditions(env),
-    }
-    ok = [c for c, s in zip(clearance, success, strict=True) if s and np.isfinite(c)]
     task_obj = getattr(getattr(env.unwrapped, "dm_env", None), "task", None)
-    if ok and task_obj is not None:
-        s1 = task_obj.config.reward.safe_distance_m
-        stats["safe_distance_m"] = float(s1)
-        stats["clearance_median_m"] = float(np.median(ok))
-        stats["clearance_p10_m"] = float(np.percentile(ok, 10))
-        stats["inside_s1_rate"] = float(np.mean(np.asarray(ok) < s1))
-    stats["per_episode"] = per_episode
-    return stats
-
-
-def first_eval_reaching(run_dir: Path, threshold: float):
-    """(global_step, training episodes) of the first in-training evaluation with success
-    rate ≥ threshold, or None."""
-    path = run_dir / "eval.csv"
-    if not path.exists():
-        return None
-    with open(path, newline="") as fh:
-        for row in csv.DictReader(fh):
-            if float(row["success_rate"]) >= threshold:
-                return int(row["global_step"]), int(row["episode"])
-    return None
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
-    return f"{cpu} ({torch.get_num_threads()} torch threads{gpu}), {platform.platform()}"
+    s1 = None if task_obj is None else task_obj.config.reward.safe_distance_m
+    return summarize(rows, stream=stream, conditions=task_conditions(env), safe_distance_m=s1)
 
 
 def _timed_evaluation(json_path: Path | None, source: dict, *args) -> tuple[dict, list, float]:
@@ -292,14 +245,9 @@ def main(argv: list[str] | None = None) -> int:
         meta = policy_meta_from_checkpoint(ckpt)
         counters = ckpt["counters"]
     else:
-        suffix = "_online" if args.online else ""
-        path = args.run_dir / "snapshots" / f"policy_{args.snapshot:09d}{suffix}.pt"
+        path = snapshot_path(args.run_dir, args.snapshot, args.online)
         if not path.exists():
-            taken = sorted(
-                int(f.stem.split("_")[1])
-                for f in path.parent.glob("policy_*.pt")
-                if f.stem.endswith("_online") == args.online
-            )
+            taken = snapshot_steps(args.run_dir, args.online)
             kind = "online-actor snapshot" if args.online else "snapshot"
             p.error(f"no {kind} at step {args.snapshot} in {path.parent}; steps: {taken}")
         meta = torch.load(path, map_location="cpu", weights_only=True)
@@ -331,69 +279,35 @@ def main(argv: list[str] | None = None) -> int:
         )
         _print_evaluation(f"{args.run_dir}, {which}", stats, per_episode, eval_s)
         return 0
-    reached = first_eval_reaching(args.run_dir, args.threshold)
-    commands = (args.run_dir / "command.txt").read_text().strip().splitlines()
     meta["evaluation"] = stats
     meta["seed"] = run["seed"]  # with task_options: what re-evaluating the file needs
     meta["task_options"] = dict(task_options)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(meta, args.out)
-    c = counters
-    card = [
-        f"# Model card: `{args.out.name}`",
-        "",
-        f"- algorithm: {ckpt['algo']} (smasv_mj.agents), task `{run['task']}`, seed {run['seed']}",
-        f"- trained for {c['global_step']} environment steps, {c['episodes']} episodes, "
-        f"{c['wall_s'] / 3600:.2f} h wall time",
-        f"- evaluated on: {machine()} (training's torch threads are in its commands)",
-        "- command(s), in order:",
-        *[f"  - `{line}`" for line in commands],
-        f"- observation: {meta['obs_dim']} floats, keys {meta['obs_keys']}; "
-        f"action: {meta['act_dim']} in [-1, 1]",
-        f"- configuration: `{args.run_dir / 'config.toml'}` of the run; "
-        f"{ckpt['algo']} settings {dict(ckpt['algo_config'])}",
-        f"- task options: {task_options}"
-        if task_options
-        else "- task options: none (the paper's reward)",
-        "",
-        f"## Evaluation: {stats['episodes']} deterministic episodes ({eval_s:.0f} s)",
-        "",
-        f"Episodes on `{run['task']}`: {stats['conditions']}; seeded apart from training and "
-        "from the in-training evaluations.",
-        "",
-        f"- success (goal reached without collision): {stats['success_rate']:.1%}",
-        f"- collision (land, obstacle, ship, or leaving the chart): {stats['collision_rate']:.1%}",
-        f"- return {stats['return_mean']:.1f} ± {stats['return_std']:.1f}, "
-        f"length {stats['length_mean']:.0f} steps; the command moves by "
-        f"{stats['command_change_mean']:.1%} of its range between decisions on average",
-        *(
-            [
-                "- closest approach to a cylinder (hull centre to edge) in successful episodes: "
-                f"median {stats['clearance_median_m']:.0f} m, 10th percentile "
-                f"{stats['clearance_p10_m']:.0f} m; {stats['inside_s1_rate']:.0%} of them came "
-                f"inside the safe distance S1 = {stats['safe_distance_m']:.0f} m"
-            ]
-            if "clearance_median_m" in stats
-            else []
-        ),
-        "- first in-training evaluation with success ≥ "
-        f"{args.threshold:.0%}: "
-        + (f"step {reached[0]}, after {reached[1]} training episodes" if reached else "none"),
-        "",
-        f"Reproduce the evaluation: `python -m smasv_mj.agents.export {args.run_dir} "
-        f"--episodes {args.episodes}"
-        + (f" --snapshot {args.snapshot}" if args.snapshot is not None else "")
-        + (" --online`" if args.online else "`"),
-        "",
-        "From the policy file alone (no run folder): `python -m smasv_mj.agents.export "
-        + ("--policy pretrained" if args.out == PRETRAINED_PATH else f"--policy {args.out}")
-        + " --evaluate-only`",
-    ]
-    if args.note:
-        card += ["", "## Notes", "", *[f"- {line}" for line in args.note]]
+    card = model_card(
+        CardInputs(
+            out=args.out,
+            pretrained=args.out == PRETRAINED_PATH,
+            run_dir=args.run_dir,
+            algo=ckpt["algo"],
+            algo_config=ckpt["algo_config"],
+            run=run,
+            counters=counters,
+            commands=commands(args.run_dir),
+            meta=meta,
+            stats=stats,
+            eval_s=eval_s,
+            episodes=args.episodes,
+            threshold=args.threshold,
+            reached=first_eval_reaching(args.run_dir, args.threshold),
+            snapshot=args.snapshot,
+            online=args.online,
+            notes=args.note,
+        )
+    )
     card_path = args.out.with_suffix(".md")
-    card_path.write_text("\n".join(card) + "\n")
-    print("\n".join(card))
+    card_path.write_text(card)
+    print(card, end="")
     print(f"\nwrote {args.out} and {card_path}")
     return 0
 

@@ -137,3 +137,37 @@ def rng_from_safe(state: dict) -> dict:
         "gauss": float(n["gauss"]),
     }
     return out
+
+
+def snapshot_path(run_dir: Path, step: int, online: bool = False) -> Path:
+    """``snapshots/policy_<step>.pt``, or its ``_online`` twin (the learning actor of a run that
+    evaluates an averaged one)."""
+    suffix = "_online" if online else ""
+    return Path(run_dir) / "snapshots" / f"policy_{step:09d}{suffix}.pt"
+
+
+def snapshot_steps(run_dir: Path, online: bool = False) -> list[int]:
+    """The steps of the run's snapshots (of the online twins with ``online``)."""
+    return sorted(
+        int(f.stem.split("_")[1])
+        for f in (Path(run_dir) / "snapshots").glob("policy_*.pt")
+        if f.stem.endswith("_online") == online
+    )
+
+
+def commands(run_dir: Path) -> list[str]:
+    """Every ``command.txt`` line: when, and the command line of each session."""
+    return (Path(run_dir) / "command.txt").read_text().strip().splitlines()
+
+
+def first_eval_reaching(run_dir: Path, threshold: float) -> tuple[int, int] | None:
+    """(global_step, training episodes) of the first in-training evaluation with success
+    rate ≥ threshold, or None."""
+    path = Path(run_dir) / EVAL_CSV
+    if not path.exists():
+        return None
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            if float(row["success_rate"]) >= threshold:
+                return int(row["global_step"]), int(row["episode"])
+    return None
