@@ -18,10 +18,16 @@ BENCHMARKS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(prog="python -m smasv_mj.bench", description=__doc__)
     sub = parser.add_subparsers(dest="name", required=True)
+    # Only the chosen benchmark's module is imported (they import torch or MuJoCo): a bare
+    # --help lists the names at once.
+    chosen = next((a for a in argv if not a.startswith("-")), None)
     for name, help_text in BENCHMARKS.items():
-        p = sub.add_parser(name, help=help_text)
+        p = sub.add_parser(name, help=help_text.replace("%", "%%"))
+        if name != chosen:
+            continue
         try:
             module = importlib.import_module(f"smasv_mj.bench.{name}")
         except ModuleNotFoundError as exc:

@@ -1,9 +1,9 @@
 """``python -m smasv_mj.chart list | show AREA | route AREA [--json]``.
 
-* ``list``: the named areas with their grid size and source.
-* ``show AREA [-o FILE.png]``: a PNG of the raster (black = forbidden), the safe-distance
-  zone (grey), the A* route (red) and its waypoints (blue), start and goal (the look of
-  the paper's Figs. 13-14).
+* ``list``: the named areas with their source, grid size (rows x cols) and cell.
+* ``show AREA [--out FILE.png]``: a PNG (default ``renders/AREA.png``) of the raster
+  (black = forbidden), the safe-distance zone (grey), the A* route (red) and its waypoints
+  (blue), start and goal (the look of the paper's Figs. 13-14).
 * ``route AREA [--json]``: the planned waypoints (metres, and lon/lat where the chart has
   a georeference).
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -33,13 +34,23 @@ def _plan(args):
 
 
 def cmd_list(_args) -> int:
-    from smasv_mj.chart import list_charts, read_area
+    from smasv_mj.chart import ChartError, list_charts, load, read_area
     from smasv_mj.chart.areas import CHARTS_DIR
 
+    failed = 0
+    print(f"{'area':12s} {'source':9s} {'grid (rows x cols)':>18s} {'cell':>7s}  title")
     for name in list_charts():
-        cfg = read_area(CHARTS_DIR / f"{name}.toml")
-        print(f"{name:12s} {cfg['source']:9s} {cfg['title']}")
-    return 0
+        try:
+            cfg = read_area(CHARTS_DIR / f"{name}.toml")
+            c = load(name)
+        except ChartError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            failed += 1
+            continue
+        ny, nx = c.grid.shape
+        grid = f"{ny} x {nx}"
+        print(f"{name:12s} {cfg['source']:9s} {grid:>18s} {c.cell_m:5.0f} m  {cfg['title']}")
+    return 2 if failed else 0
 
 
 def cmd_show(args) -> int:
@@ -68,7 +79,8 @@ def cmd_show(args) -> int:
         fontsize=9,
     )
     ax.legend(loc="best", fontsize=7)
-    out = args.output or f"{chart.name}.png"
+    out = Path(args.output) if args.output else Path("renders") / f"{chart.name}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=args.dpi, bbox_inches="tight")
     plt.close(fig)
     print(f"wrote {out}: {chart.summary()}")
@@ -119,7 +131,14 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--cell-m", type=float, default=None, help="override the grid cell (m)")
         p.add_argument("--safe-nm", type=float, default=0.5, help="safe distance (nm)")
         if name == "show":
-            p.add_argument("-o", "--output", default=None, help="PNG path (default AREA.png)")
+            p.add_argument(
+                "-o",
+                "--out",
+                "--output",
+                dest="output",
+                default=None,
+                help="PNG path (default renders/AREA.png)",
+            )
             p.add_argument("--dpi", type=int, default=120)
         else:
             p.add_argument("--json", action="store_true", help="print JSON")
