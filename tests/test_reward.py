@@ -43,15 +43,6 @@ def test_obstacle_term_bands(nearest_nm, expected):
     assert rw.obstacle_term(W, nm_to_m(nearest_nm)) == expected
 
 
-def test_colregs_term_rewards_starboard_and_punishes_port_when_giving_way():
-    d = nm_to_m(2.0)
-    assert rw.colregs_term(W, True, True, 0.2, d) == pytest.approx(1.5 * 2.0)
-    assert rw.colregs_term(W, True, True, -0.2, d) == pytest.approx(-1.5 * 2.0)
-    # overtaking may pass either side: a port turn is not contrary
-    assert rw.colregs_term(W, True, False, -0.2, d) > 0
-    assert rw.colregs_term(W, False, True, -0.2, d) == 0.0
-
-
 def test_bad_weights_raise():
     with pytest.raises(ValueError, match="lambda_g"):
         rw.RewardWeights(lambda_g=float("nan"))

@@ -80,6 +80,9 @@ class RunConfig:
         0, "torch intra-op threads (0: torch's default, at most 4: wider gains nothing at 256)"
     )
     progress: bool = field(True, "show a tqdm progress bar")
+    collectors: int = field(
+        0, "environment worker processes feeding the learner (sac, ddpg; 0: this process)"
+    )
     init_policy: str = field(
         "",
         "a policy file (or 'pretrained-static') whose actor starts this run's actor: inputs "
@@ -103,6 +106,8 @@ class RunConfig:
         require(self.checkpoint_every >= 0, "checkpoint_every must be >= 0")
         require(self.log_every >= 1, "log_every must be >= 1")
         require(self.torch_threads >= 0, "torch_threads must be >= 0")
+        require(self.collectors >= 0, "collectors must be >= 0")
+        require(self.collectors == 0 or self.algo in ("sac", "ddpg"), "collectors: sac, ddpg")
         require(bool(self.task), "task must not be empty")
 
 
@@ -346,6 +351,10 @@ class Trainer:
 
     def _loop(self, logs: _SessionLogs, stop: _Stop) -> int:
         run = self.run
+        if run.collectors:  # experience from worker processes (agents/collector.py)
+            from smasv_mj.agents.collector import collect_loop
+
+            return collect_loop(self, logs, stop)
         episode = _EpisodeSums()
         obs = self._reset()
         while self.global_step < run.total_steps:

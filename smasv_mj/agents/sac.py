@@ -68,12 +68,18 @@ class SACConfig(OffPolicyConfig):
     caps_sigma: float = field(
         0.05, "CAPS spatial noise σ, a fraction of each observation dimension's batch std"
     )
+    actor_delay: int = field(
+        0,
+        "critic-only updates before the actor and α learn (0: none, the paper's SAC); a "
+        "warm-started actor (RunConfig.init_policy) keeps its skill while the new critic learns",
+    )
 
     def validate(self) -> None:
         super().validate()
         for name in ("caps_temporal", "caps_spatial"):
             require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
         require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
+        require(self.actor_delay >= 0, f"actor_delay must be >= 0, got {self.actor_delay}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
@@ -141,7 +147,9 @@ class SAC(OffPolicyAgent):
         self.q_opt.step()
 
         self.updates += 1
-        if self.updates % c.policy_frequency == 0 or self._actor_losses is None:
+        if self.updates <= c.actor_delay:
+            pass  # critic only (warm start)
+        elif self.updates % c.policy_frequency == 0 or self._actor_losses is None:
             self._actor_losses = self._update_actor_and_alpha(obs, next_obs, alpha)
 
         polyak_update(self._target, self._online, c.tau)
@@ -150,7 +158,7 @@ class SAC(OffPolicyAgent):
         return {
             "losses/qf1": qf_loss[0],
             "losses/qf2": qf_loss[1],
-            **self._actor_losses,
+            **(self._actor_losses or {}),
             "losses/alpha_value": alpha,
             "losses/qf_values": q[0].detach().mean(),
         }

@@ -6,6 +6,12 @@ Tasks (``ALL_TASKS``):
   on water each episode (the paper places the ship "in a new position" every round), the
   A* route between them, and random unknown obstacles near the route.
 * ``env_train_fixed`` — the same sea, the paper's fixed start (0, 0) and the chart's goal.
+* ``env_train_traffic`` — ``env_train`` with 0-3 random target ships every episode on
+  encounter geometries drawn from the Rules (head-on, crossing from either side, overtaking,
+  being overtaken, and several at once), timed to meet the own ship on its route, 5-20 kn,
+  mixed behaviours (constant course, rule-following, a late turn towards the own ship);
+  target ships do not collide with each other; R_c at ten times the paper's weight
+  (``smasv_mj.tasks.colregs_reward``).
 * ``env_train_paper`` — ``env_train`` with exactly the paper's state vector (eq. 20) as the
   observation, for the comparison that chose the default observation (README).
 * one task per named sea area (``smasv_mj.chart.list_charts()``): the area's default start
@@ -59,7 +65,7 @@ def _chart_task_names() -> list[str]:
 
 def _all_tasks() -> tuple[str, ...]:
     charts = _chart_task_names()
-    names = ["env_train", "env_train_fixed", "env_train_paper"]
+    names = ["env_train", "env_train_fixed", "env_train_paper", "env_train_traffic"]
     names += [c for c in charts if c != "env_train"]
     return tuple(names + [s for s in scenario_task_names() if s not in names])
 
@@ -69,11 +75,25 @@ ALL_TASKS = _all_tasks()
 
 # Per-task defaults; the user's keyword arguments override them.
 _UNKNOWN_DEFAULT = (1, 3)
+TRAFFIC_DEFAULT = (0, 3)
+"""Target ships per ``env_train_traffic`` episode."""
+COLREGS_SCALE_TRAFFIC = 10.0
+"""R_c weight factor of ``env_train_traffic``: at the paper's lambda_c (1.5 per nm) a 30 deg
+starboard alteration earns ~3 per step at 2 nm while it costs ~16 per step of progress
+(R_g, 10 per metre): the Rules would not pay. Ten times makes a compliant alteration worth
+about what it costs."""
 
 
 def _default_config(task_name: str) -> dict:
     if task_name == "env_train_paper":
         return {"unknown_obstacles": _UNKNOWN_DEFAULT, "observation": "paper"}
+    if task_name == "env_train_traffic":
+        return {
+            "unknown_obstacles": _UNKNOWN_DEFAULT,
+            "traffic": TRAFFIC_DEFAULT,
+            "traffic_contacts": False,
+            "reward": {"colregs_scale": COLREGS_SCALE_TRAFFIC},
+        }
     if task_name.startswith("env_train"):
         return {"unknown_obstacles": _UNKNOWN_DEFAULT}
     if task_name in _chart_task_names():
@@ -111,14 +131,17 @@ def load(
     bad = sorted(set(task_kwargs) - fields)
     if bad:
         raise ValueError(f"unknown task option(s) {bad}; TaskConfig fields: {sorted(fields)}")
-    merged = {**_default_config(task_name), **task_kwargs}
+    defaults = _default_config(task_name)
+    merged = {**defaults, **task_kwargs}
+    if isinstance(defaults.get("reward"), dict) and isinstance(task_kwargs.get("reward"), dict):
+        merged["reward"] = {**defaults["reward"], **task_kwargs["reward"]}
     if "reward" in merged and isinstance(merged["reward"], dict):
         merged["reward"] = RewardWeights(**merged["reward"])
     config = TaskConfig(**merged)
 
     if is_path or task_name in scenario_task_names():
         world = scenario_world(task_name, config)
-    elif task_name in ("env_train", "env_train_paper"):
+    elif task_name in ("env_train", "env_train_paper", "env_train_traffic"):
         world = chart_world("env_train", config, random_routes=True, **world_kwargs)
         world.name = task_name
     elif task_name == "env_train_fixed":

@@ -6,7 +6,8 @@ import math
 from dataclasses import dataclass, field, fields
 
 from smasv_mj.tasks.reward import RewardWeights
-from smasv_mj.units import nm_to_m
+from smasv_mj.traffic.encounters import BEHAVIOURS, ENCOUNTER_KINDS
+from smasv_mj.units import kn_to_ms, nm_to_m
 
 OBSERVATION_VARIANTS = ("relative", "paper")
 """``paper``: exactly the paper's state [x_p, y_p, x_g, y_g, zeta_1..24] (eq. 20), positions
@@ -36,6 +37,13 @@ class TaskConfig:
     random_start_heading_rad: float = 0.0  # +- uniform perturbation of the initial heading
     position_scale_m: float = nm_to_m(3.5)  # scale of positions in the observation
     plan_around_hazards: bool = True  # do charted point hazards enter the A* grid?
+    # Random traffic (smasv_mj.traffic.encounters): target ships drawn every episode.
+    traffic: tuple[int, int] = (0, 0)  # (min, max) target ships per episode
+    traffic_kinds: tuple[str, ...] = ENCOUNTER_KINDS  # encounter kinds drawn from
+    traffic_speed_range_ms: tuple[float, float] = (kn_to_ms(5.0), kn_to_ms(20.0))
+    traffic_behaviours: tuple[float, ...] = (0.45, 0.4, 0.15)  # weights of BEHAVIOURS
+    traffic_contacts: bool = True  # False: target ships pass through each other
+    speed_action: bool = False  # a second action: the own ship's speed command (Rule 8(e))
     reward: RewardWeights = field(default_factory=RewardWeights)
 
     def __post_init__(self):
@@ -44,6 +52,17 @@ class TaskConfig:
                 f"TaskConfig.observation must be one of {OBSERVATION_VARIANTS}, "
                 f"got {self.observation!r}"
             )
+        for name in (
+            "unknown_obstacles",
+            "unknown_obstacle_radius_m",
+            "traffic",
+            "traffic_kinds",
+            "traffic_speed_range_ms",
+            "traffic_behaviours",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, (list, tuple)):
+                object.__setattr__(self, name, tuple(value))
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value):
@@ -70,6 +89,33 @@ class TaskConfig:
             raise ValueError(
                 f"TaskConfig.unknown_obstacle_radius_m must satisfy 0 < min <= max, got "
                 f"{self.unknown_obstacle_radius_m!r}"
+            )
+        lo, hi = self.traffic
+        if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo <= hi <= 8):
+            raise ValueError(
+                f"TaskConfig.traffic must be ints 0 <= min <= max <= 8, got {self.traffic!r}"
+            )
+        bad = [k for k in self.traffic_kinds if k not in ENCOUNTER_KINDS]
+        if bad or not self.traffic_kinds:
+            raise ValueError(
+                f"TaskConfig.traffic_kinds must be a non-empty subset of {ENCOUNTER_KINDS}, "
+                f"got {self.traffic_kinds!r}"
+            )
+        vlo, vhi = self.traffic_speed_range_ms
+        if not (math.isfinite(vlo) and math.isfinite(vhi) and 0.0 < vlo <= vhi <= kn_to_ms(22.0)):
+            raise ValueError(
+                "TaskConfig.traffic_speed_range_ms must satisfy 0 < min <= max <= 22 kn, got "
+                f"{self.traffic_speed_range_ms!r}"
+            )
+        wts = self.traffic_behaviours
+        if (
+            len(wts) != len(BEHAVIOURS)
+            or not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in wts)
+            or sum(wts) <= 0
+        ):
+            raise ValueError(
+                f"TaskConfig.traffic_behaviours must be {len(BEHAVIOURS)} weights >= 0 (for "
+                f"{BEHAVIOURS}) with a positive sum, got {wts!r}"
             )
         if self.unknown_obstacle_offset_m < 0 or self.random_start_heading_rad < 0:
             raise ValueError("TaskConfig offsets and perturbations must be >= 0")

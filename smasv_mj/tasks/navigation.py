@@ -26,6 +26,7 @@ from dm_control.suite import base
 from smasv_mj import colregs
 from smasv_mj.scene.hull import beam_hull_extent_m
 from smasv_mj.tasks import reward as rw
+from smasv_mj.tasks.colregs_reward import ColregsReward
 from smasv_mj.tasks.config import TaskConfig
 from smasv_mj.tasks.world import (
     OWN_SHIP,
@@ -64,6 +65,17 @@ a COLREG scenario's 26+ km) reads as the farthest target training has seen rathe
 it never saw (it was 4.0 until 2026-12-15: the policy circled or left such legs)."""
 
 OUTCOMES = ("sailing", "arrived", "collision", "grounding", "left_chart")
+PARKED = "parked"
+"""Outcome of a random-traffic slot not used this episode (never sails)."""
+
+TRAFFIC_SLOTS_OBSERVED = 3
+"""Other ships the ``traffic`` observation describes: the nearest ones inside radar range."""
+TRAFFIC_FEATURES = 10
+"""Numbers per observed ship (``Navigation.traffic_observation``)."""
+TCPA_SCALE_S = 600.0
+"""TCPA scale of the ``traffic`` observation (10 min), s."""
+MIN_SPEED_COMMAND_FRACTION = 0.0
+"""With ``speed_action``, an action of -1 commands this fraction of the planned speed."""
 
 
 def _heading_error(psi: float, pos: np.ndarray, target: np.ndarray) -> float:
@@ -104,6 +116,8 @@ class Navigation(base.Task):
         self._trackers: dict[str, colregs.EncounterTracker] = {}
         self._time_limit_s = math.inf
         self._command = 0.0
+        self._colregs = ColregsReward(self.config.reward)
+        self._traffic: list = []  # this episode's drawn encounters (EncounterSpec)
 
     # ------------------------------------------------------------------ episode set-up
     def initialize_episode(self, physics):
@@ -129,7 +143,9 @@ class Navigation(base.Task):
             self._wp_index[plan.name] = 1
             self._outcome[plan.name] = "sailing"
         self._place_unknown_obstacles(physics)
+        self._place_traffic(physics)
         self._trackers = {t.name: colregs.EncounterTracker() for t in self.world.targets}
+        self._colregs.reset()
         for plan in self.world.targets:
             if hasattr(plan.behaviour, "reset"):
                 plan.behaviour.reset()
@@ -228,6 +244,86 @@ class Navigation(base.Task):
             physics.place_cylinder(name, x, y, r)
         self._unknown_xyr = np.array(placed, dtype=float).reshape(-1, 3)
 
+    def _place_traffic(self, physics):
+        """Draw this episode's random target ships (``TaskConfig.traffic``) on encounter
+        geometries timed to meet the own ship on its route; park the unused slots.
+
+        Nothing is drawn from the task's RandomState when the world has no traffic slots,
+        so tasks without traffic replay exactly as before."""
+        slots = self.world.targets[len(self.world.targets) - self.world.traffic_slots :]
+        self._traffic = []
+        if not slots:
+            return
+        from smasv_mj.traffic import ConstantCourse, LateTurn, RuleFollowing
+        from smasv_mj.traffic.encounters import BEHAVIOURS, EncounterError, sample_encounter
+
+        cfg = self.config
+        lo, hi = cfg.traffic
+        n = int(self.random.randint(lo, hi + 1))
+        own = self.world.own
+        kinds = cfg.traffic_kinds
+        chart = self.world.chart
+        meet_s = None
+        specs = []
+        for _ in range(n):
+            for _attempt in range(len(kinds) + 2):
+                kind = kinds[int(self.random.randint(len(kinds)))]
+                try:
+                    spec = sample_encounter(
+                        self.random,
+                        kind,
+                        own.waypoints,
+                        own.speed,
+                        navigable=chart.navigable_xy,
+                        meet_s_m=meet_s,
+                        speed_range_ms=cfg.traffic_speed_range_ms,
+                        behaviour_weights=cfg.traffic_behaviours,
+                        min_start_range_m=2.0 * self._w.safe_distance_m,
+                        max_tries=60,
+                    )
+                except EncounterError:
+                    continue
+                specs.append(spec)
+                break
+            if specs and meet_s is None:
+                # Further ships meet near the first one: multi-ship encounters, duties that
+                # may conflict (e.g. give way to one while standing on for another).
+                s0 = spec.meet_time_s * own.speed
+                meet_s = s0 + self.random.uniform(-1.0, 1.0) * self._w.safe_distance_m
+        parked_x, parked_y = PARKED_SHIP_XY_M
+        for k, plan in enumerate(slots):
+            if k < len(specs):
+                spec = specs[k]
+                st = spec.start
+                start = (st.east, st.north)
+                end = (
+                    st.east + 2.0 * (spec.meet_xy[0] - st.east),
+                    st.north + 2.0 * (spec.meet_xy[1] - st.north),
+                )
+                base = ConstantCourse(st.heading)
+                if spec.behaviour == BEHAVIOURS[1]:
+                    behaviour = RuleFollowing(base, safe_distance_m=self._w.safe_distance_m)
+                elif spec.behaviour == BEHAVIOURS[2]:
+                    trigger = self.random.uniform(0.6, 1.2) * 2.0 * self._w.safe_distance_m
+                    behaviour = LateTurn(base, trigger_range_m=trigger)
+                else:
+                    behaviour = base
+                plan.start_xy, plan.heading, plan.speed = start, st.heading, st.speed
+                plan.waypoints = np.array([start, end], dtype=float)
+                plan.behaviour = behaviour
+                physics.set_ship_state(plan.name, start[0], start[1], st.heading, st.speed)
+                self._outcome[plan.name] = "sailing"
+            else:
+                x = parked_x + 1000.0 * (k + 20)
+                physics.set_ship_state(plan.name, x, parked_y, 0.0, 0.0)
+                self._outcome[plan.name] = PARKED
+        self._traffic = specs
+
+    @property
+    def traffic(self) -> list:
+        """This episode's random target ships as drawn (``traffic.encounters.EncounterSpec``)."""
+        return list(self._traffic)
+
     def _keep_clear_m(self) -> float:
         """Clearance of an unknown obstacle's edge from the start and the goal: the safe
         distance S1 (0.5 nm). The ship then meets it at least S1 out, inside radar range, with
@@ -253,12 +349,19 @@ class Navigation(base.Task):
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics):
         action = np.asarray(action, dtype=float).reshape(-1)
-        if action.shape != (1,):
-            raise ValueError(f"action must have shape (1,), got {action.shape}")
+        n_act = 2 if self.config.speed_action else 1
+        if action.shape != (n_act,):
+            raise ValueError(f"action must have shape ({n_act},), got {action.shape}")
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite (a rudder command in [-1, 1]); got {action}")
         command = float(np.clip(action[0], -1.0, 1.0)) * MAX_RUDDER_COMMAND_RAD
         physics.set_rudder_command(OWN_SHIP, command)
+        if n_act == 2:
+            # Speed: -1 -> MIN_SPEED_COMMAND_FRACTION of the planned speed, +1 -> all of it.
+            frac = MIN_SPEED_COMMAND_FRACTION + (1.0 - MIN_SPEED_COMMAND_FRACTION) * 0.5 * (
+                1.0 + float(np.clip(action[1], -1.0, 1.0))
+            )
+            physics.set_speed_command(OWN_SHIP, frac * self.world.own.speed)
         self._command = command
         self._drive_targets(physics)
         self._target_prev = self.virtual_target(OWN_SHIP).copy()
@@ -348,26 +451,18 @@ class Navigation(base.Task):
         return "sailing"
 
     def _colregs_reward(self, physics) -> float:
+        """R_c over the targets in radar range (``tasks.colregs_reward``): the largest term."""
         if not self.world.targets:
             return 0.0
         own = physics.ship_state(OWN_SHIP)
+        t = physics.time()
         best = 0.0
         for plan in self.world.targets:
             if self._outcome[plan.name] != "sailing":
                 continue
             target = physics.ship_state(plan.name)
-            d = math.hypot(target.north - own.north, target.east - own.east)
-            if d > self._w.radar_radius_m:
-                continue
-            encounter = self._trackers[plan.name].update(own, target)
-            active = colregs.collision_risk(own, target, safe_distance_m=self._w.safe_distance_m)
-            if encounter == colregs.Encounter.NONE:
-                continue
-            must_starboard = encounter in (
-                colregs.Encounter.HEAD_ON,
-                colregs.Encounter.CROSSING_GIVE_WAY,
-            )
-            term = rw.colregs_term(self._w, active, must_starboard, self._command, d)
+            encounter = self._trackers[plan.name].update(own, target, t)
+            term = self._colregs.term(plan.name, encounter, own, target)
             if abs(term) > abs(best):
                 best = term
         return best
@@ -423,7 +518,57 @@ class Navigation(base.Task):
         obs["proximity"] = np.exp(-gap / PROXIMITY_SCALE_M)
         obs["velocity"] = np.array([u / speed, v / speed, r * SHIP_LENGTH_M / speed])
         obs["rudder"] = np.array([physics.rudder_angle(name) / MAX_RUDDER_COMMAND_RAD])
+        obs["traffic"] = self.traffic_observation(physics, name)
         return obs
+
+    def traffic_observation(self, physics, name: str) -> np.ndarray:
+        """What an ARPA/AIS display tells ship ``name`` about the nearest other ships.
+
+        ``TRAFFIC_SLOTS_OBSERVED`` rows, nearest first, of the sailing ships inside radar
+        range (zeros beyond): present (1), range / radar radius, sin and cos of the relative
+        bearing (clockwise from the bow), sin and cos of the other ship's heading minus this
+        one's, the relative velocity (other minus this) along and across this ship's heading
+        over its planned speed (clipped to +-4), DCPA / (4 S1) (clipped to 1) and
+        TCPA / 10 min (clipped to +-1). The lidar sees a ship as an obstacle; this says where
+        it is going, which the Rules need (head-on, crossing, overtaking)."""
+        out = np.zeros((TRAFFIC_SLOTS_OBSERVED, TRAFFIC_FEATURES))
+        if not self.world.targets:
+            return out.ravel()
+        me = physics.ship_state(name)
+        radar = self._w.radar_radius_m
+        rows = []
+        for plan in self.world.ships:
+            if plan.name == name or self._outcome[plan.name] != "sailing":
+                continue
+            other = physics.ship_state(plan.name)
+            d = math.hypot(other.north - me.north, other.east - me.east)
+            if d <= radar:
+                rows.append((d, other))
+        rows.sort(key=lambda r: r[0])
+        speed = self._plan(name).speed or 1.0
+        s1 = self._w.safe_distance_m
+        cpsi, spsi = math.cos(me.heading), math.sin(me.heading)
+        for k, (d, other) in enumerate(rows[:TRAFFIC_SLOTS_OBSERVED]):
+            beta = colregs.relative_bearing(me, other)
+            dpsi = other.heading - me.heading
+            vn = other.speed * math.cos(other.heading) - me.speed * cpsi
+            ve = other.speed * math.sin(other.heading) - me.speed * spsi
+            along = (vn * cpsi + ve * spsi) / speed
+            across = (-vn * spsi + ve * cpsi) / speed
+            dcpa, tcpa = colregs.cpa(me, other)
+            out[k] = (
+                1.0,
+                d / radar,
+                math.sin(beta),
+                math.cos(beta),
+                math.sin(dpsi),
+                math.cos(dpsi),
+                min(4.0, max(-4.0, along)),
+                min(4.0, max(-4.0, across)),
+                min(1.0, dcpa / (4.0 * s1)),
+                min(1.0, max(-1.0, tcpa / TCPA_SCALE_S)),
+            )
+        return out.ravel()
 
     def get_observation(self, physics):
         return self.observation_for(physics, OWN_SHIP)
@@ -476,4 +621,6 @@ class Navigation(base.Task):
     def action_spec(self, physics):
         from dm_env import specs
 
+        if self.config.speed_action:
+            return specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="rudder_and_speed_command")
         return specs.BoundedArray((1,), np.float64, -1.0, 1.0, name="rudder_command")

@@ -23,16 +23,11 @@ paper's prose says it rewards. Distances inside are metres; ``d_nm`` marks nauti
   (land, obstacle, ship) — both terminal.
 * **Obstacle proximity** (Fig. 8): ``-5`` when the nearest lidar return is inside the safe
   distance S1 = 0.5 nm, ``-1`` when it is inside the radar radius (3.5 nm), ``0`` beyond.
-* **COLREGs** (eq. 24 reads ``R_c = lambda_c sqrt(...), contrary to COLREGs; lambda_c
-  sqrt(...), else``): the prose says a compliant action is rewarded and a non-compliant one is
-  not. Reading, applied only while a give-way encounter with collision risk is active
-  (head-on, crossing give-way, overtaking) or a stand-on vessel must act: ``R_c = +lambda_c
-  d_nm`` while the rudder is to starboard or amidships (the compliant alteration or holding on),
-  ``R_c = -lambda_c d_nm`` while the rudder is to port in a head-on or crossing give-way
-  situation, where ``d_nm`` is the distance to that target ship in nautical miles — so the
-  earlier (farther) the compliant action, the larger the reward. In a stand-on situation the
-  starboard preference follows the paper ("changing course to starboard can more effectively
-  reduce the probability of a collision", Rule 17(c)). Zero when no such encounter is active.
+* **COLREGs** (eq. 24, operators lost): our reading, per encounter and per step, lives in
+  :mod:`smasv_mj.tasks.colregs_reward` (starboard alterations rewarded in head-on and
+  crossing give-way, standing on where Rule 17 says so, crossing ahead of a stand-on vessel
+  penalised); ``lambda_c`` per nautical mile of range, times ``colregs_scale`` (ours, 1 by
+  default). Zero when no encounter is held.
 
 One term is ours, not the paper's, and off by default (``clearance = 0``):
 
@@ -69,6 +64,8 @@ class RewardWeights:
     radar_radius_m: float = nm_to_m(3.5)
     clearance: float = 0.0  # ours: per-step reward at zero hull gap (<= 0); 0 = the paper's
     clearance_distance_m: float = nm_to_m(0.25)  # ours: the clearance term starts here
+    colregs_scale: float = 1.0  # ours: multiplies lambda_c (1 = the paper's weight)
+    cross_ahead: float = -500.0  # ours: once, for crossing ahead of a stand-on vessel (Rule 15)
 
     def __post_init__(self):
         for f in fields(self):
@@ -79,6 +76,11 @@ class RewardWeights:
             raise ValueError(
                 "RewardWeights: need 0 < safe_distance_m < radar_radius_m, got "
                 f"{self.safe_distance_m} and {self.radar_radius_m}"
+            )
+        if self.colregs_scale < 0.0 or self.cross_ahead > 0.0:
+            raise ValueError(
+                "RewardWeights: need colregs_scale >= 0 and cross_ahead <= 0, got "
+                f"{self.colregs_scale} and {self.cross_ahead}"
             )
         if self.clearance > 0.0:
             raise ValueError(
@@ -119,27 +121,6 @@ def obstacle_term(w: RewardWeights, nearest_return_m: float) -> float:
     if nearest_return_m < w.radar_radius_m:
         return w.obstacle_seen
     return 0.0
-
-
-def colregs_term(
-    w: RewardWeights,
-    active: bool,
-    must_turn_starboard: bool,
-    starboard_command: float,
-    d_target_m: float,
-) -> float:
-    """R_c: +lambda_c d_nm for a compliant command, -lambda_c d_nm for a port command when the
-    situation demands starboard; 0 without an active encounter.
-
-    ``starboard_command`` is the rudder command with the sign "positive turns the ship to
-    starboard" (the task converts from the hull's rudder sign convention).
-    """
-    if not active:
-        return 0.0
-    d_nm = d_target_m / nm_to_m(1.0)
-    if must_turn_starboard and starboard_command < 0.0:
-        return -w.lambda_c * d_nm
-    return w.lambda_c * d_nm
 
 
 def clearance_term(w: RewardWeights, gap_m: float) -> float:

@@ -19,6 +19,8 @@ UNKNOWN_PREFIX = "unknown_"
 """Name prefix of the unknown-obstacle cylinder slots (not on the chart, unseen by A*)."""
 PARKED_XY_M = (-1.0e6, -1.0e6)
 """Where unused unknown-obstacle slots wait: far outside any chart and any radar."""
+TRAFFIC_PREFIX = "tr"
+"""Name prefix of the random-traffic target-ship slots (``tr01``, ``tr02``, ...)."""
 PARKED_SHIP_XY_M = (1.0e6, -1.0e6)
 """Where target ships that arrived or failed wait (1 km apart), away from parked cylinders."""
 
@@ -52,6 +54,7 @@ class World:
     targets: Sequence[ShipPlan] = ()
     obstacles: Sequence[object] = ()  # smasv_mj.scene.Cylinder, fixed (scenario) obstacles
     unknown_slots: int = 0  # cylinders compiled in, placed at random each episode
+    traffic_slots: int = 0  # the last this many targets are random traffic, drawn each episode
     route_length_m: float = 0.0
     name: str = "world"
     random_routes: bool = False  # new start, goal and A* route every episode (env_train)

@@ -8,7 +8,15 @@ from pathlib import Path
 import numpy as np
 
 from smasv_mj.tasks.config import TaskConfig
-from smasv_mj.tasks.world import OWN_SHIP, PARKED_XY_M, UNKNOWN_PREFIX, ShipPlan, World
+from smasv_mj.tasks.world import (
+    OWN_SHIP,
+    PARKED_SHIP_XY_M,
+    PARKED_XY_M,
+    TRAFFIC_PREFIX,
+    UNKNOWN_PREFIX,
+    ShipPlan,
+    World,
+)
 from smasv_mj.units import kn_to_ms, nm_to_m
 
 PHYSICS_TIMESTEP_S = 0.2
@@ -76,6 +84,8 @@ def chart_world(
     world = World(
         chart=chart,
         own=own_plan(chart.default_start, route.waypoints),
+        targets=traffic_slots(config.traffic[1]),
+        traffic_slots=config.traffic[1],
         unknown_slots=config.unknown_obstacles[1],
         route_length_m=float(route.length_m),
         name=name,
@@ -83,6 +93,24 @@ def chart_world(
         route_length_range_m=(float(lo), float(hi)),
     )
     return world
+
+
+def traffic_slots(n: int) -> list[ShipPlan]:
+    """``n`` parked target ships for random traffic (placed by the task every episode)."""
+    from smasv_mj.traffic import ConstantCourse
+
+    x, y = PARKED_SHIP_XY_M
+    return [
+        ShipPlan(
+            name=f"{TRAFFIC_PREFIX}{i + 1:02d}",
+            start_xy=(x + 1000.0 * (i + 20), y),
+            heading=0.0,
+            speed=0.0,
+            waypoints=np.array([(x + 1000.0 * (i + 20), y), (x + 1000.0 * (i + 20), y + 1.0)]),
+            behaviour=ConstantCourse(0.0),
+        )
+        for i in range(n)
+    ]
 
 
 def scenario_task_names() -> list[str]:
@@ -121,7 +149,8 @@ def scenario_world(name_or_path: str, config: TaskConfig) -> World:
     world = World(
         chart=chart,
         own=plan_own,
-        targets=target_plans(scenario, chart),
+        targets=target_plans(scenario, chart) + traffic_slots(config.traffic[1]),
+        traffic_slots=config.traffic[1],
         obstacles=obstacles,
         unknown_slots=config.unknown_obstacles[1],
         route_length_m=length,
@@ -150,4 +179,28 @@ def build_physics(world: World, config: TaskConfig):
     xml, assets = compile_scene(world.chart, ships, list(world.obstacles) + slots)
     physics = NavigationPhysics.from_xml_string(xml, assets)
     physics.model.opt.timestep = PHYSICS_TIMESTEP_S
+    if not config.traffic_contacts:
+        _no_traffic_to_traffic_contacts(physics, [p.name for p in world.targets])
     return physics
+
+
+def _no_traffic_to_traffic_contacts(physics, target_names) -> None:
+    """Target hulls touch the own ship and static obstacles but not each other.
+
+    Bits: obstacles ``contype 1``; the own hull ``contype 2, conaffinity 1|4``; target hulls
+    ``contype 4, conaffinity 1``. A pair touches when ``contype_a & conaffinity_b`` or
+    ``contype_b & conaffinity_a`` is non-zero: own-target 4 & 5, target-obstacle 1 & 1,
+    target-target 4 & 1 = 0 both ways.
+    """
+    import mujoco
+
+    m = physics.model.ptr
+    targets = set(target_names)
+    for g in range(m.ngeom):
+        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or ""
+        if not body.endswith("/hull") or m.geom_contype[g] == 0:
+            continue
+        if body[: -len("/hull")] in targets:
+            m.geom_contype[g], m.geom_conaffinity[g] = 4, 1
+        else:
+            m.geom_contype[g], m.geom_conaffinity[g] = 2, 5

@@ -8,6 +8,7 @@ from smasv_mj.traffic.autopilot import HeadingAutopilot, LineOfSight, pd_gains
 from smasv_mj.traffic.behaviours import (
     Behaviour,
     ConstantCourse,
+    LateTurn,
     NonCompliant,
     PolicyDriven,
     RuleFollowing,
@@ -37,6 +38,7 @@ __all__ = [
     "Behaviour",
     "ConstantCourse",
     "HeadingAutopilot",
+    "LateTurn",
     "LineOfSight",
     "NonCompliant",
     "Obstacle",

@@ -23,6 +23,9 @@ Behaviours:
   and clear.
 * :class:`NonCompliant` - wraps a course/route and ignores every other ship (the paper's ENV4
   TS03, which holds course where it should give way).
+* :class:`LateTurn` - wraps a course/route; holds it until another ship comes within
+  ``trigger_range_m``, then alters once by ``alteration`` towards the side that ship is on (a
+  late, wrong-way turn: the hazard the own ship must still survive).
 * :class:`PolicyDriven` - a trained policy: ``policy(observation_fn(t, me, others))`` gives an
   action in [-1, 1], scaled to +-``max_rudder_rad`` (the paper's action range is +-20 deg).
 """
@@ -223,6 +226,39 @@ class RuleFollowing:
             )
         desired = self.reference_course + self.side * self.alteration
         return self.base.autopilot.command(t_s, me.heading, desired)
+
+
+class LateTurn:
+    """Holds its course/route, then turns towards the nearest ship once it is close."""
+
+    def __init__(
+        self,
+        base: ConstantCourse | WaypointRoute,
+        *,
+        trigger_range_m: float = nm_to_m(1.0),
+        alteration: float = deg_to_rad(40.0),
+    ) -> None:
+        self.base = base
+        self.trigger_range_m = trigger_range_m
+        self.alteration = alteration
+        self.reset()
+
+    def reset(self) -> None:
+        self.base.reset()
+        self.course: float | None = None
+
+    def rudder_command(self, t_s: float, me: ShipState, others: Sequence[ShipState]) -> float:
+        if self.course is None and others:
+            near = min(others, key=lambda o: distance(me, o))
+            if distance(me, near) <= self.trigger_range_m:
+                beta = relative_bearing(me, near)
+                side = 1.0 if beta < math.pi else -1.0  # starboard side -> turn to starboard
+                self.course = wrap_to_2pi(
+                    self.base.desired_heading(t_s, me) + side * self.alteration
+                )
+        if self.course is None:
+            return self.base.rudder_command(t_s, me, others)
+        return self.base.autopilot.command(t_s, me.heading, self.course)
 
 
 class PolicyDriven:
