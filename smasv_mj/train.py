@@ -30,13 +30,11 @@ from pathlib import Path
 
 from smasv_mj.agents import ALGOS
 from smasv_mj.agents.common import ConfigError, config_from_dict, describe_config
+from smasv_mj.agents.envs import allow_gym_id, check_task_name
 from smasv_mj.agents.runner import RunConfig, Trainer, default_run_dir, load_checkpoint
+from smasv_mj.cli import command_line
+from smasv_mj.inputs import read_toml
 from smasv_mj.resources import data_dir
-
-try:  # Python 3.11+
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 # Flags that map onto RunConfig fields, and the ones a resumed run may change.
 RUN_FLAGS = (
@@ -79,7 +77,22 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--algo", choices=list(ALGOS), help="algorithm (default sac)")
-    p.add_argument("--task", help="task name or gym:<id> (default env_train)")
+    p.add_argument(
+        "--task", help="task name, scenario file or gym:<registered id> (default env_train)"
+    )
+    p.add_argument(
+        "--gym-id",
+        metavar="ID",
+        help="train on this gymnasium id, which may name a module to import (module:Env-v0); "
+        "files never can",
+    )
+    p.add_argument(
+        "--save-flags",
+        action="store_true",
+        help="with --resume: record the flags given (--checkpoint-every, --eval-every ...) in "
+        "the run's config.toml and checkpoint for later resumes (default: this session only; "
+        "--total-steps is always recorded)",
+    )
     p.add_argument("--total-steps", type=int, help="environment steps for the whole run")
     p.add_argument("--seed", type=int)
     p.add_argument("--config", type=Path, help="TOML configuration file")
@@ -130,13 +143,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def load_toml(path: Path) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    """A configuration file (UTF-8 TOML, a regular file of at most 4 MiB) as a dict."""
+    if not Path(path).exists():
+        raise ConfigError(f"config file {path} does not exist")
+    return read_toml(path, "configuration file", ConfigError)
 
 
 TRAIN_DIR = data_dir("train")
@@ -191,6 +201,7 @@ def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, obje
         run_values["task_options"] = tables.pop("task_options")
     run_values.update(overrides)
     run = config_from_dict(RunConfig, run_values, where)
+    check_task_name(run.task, f"{where}: task" if "task" not in overrides else "--task")
     unknown = sorted(set(tables) - set(ALGOS))
     if unknown:
         raise ConfigError(
@@ -208,11 +219,15 @@ def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, obje
     return run, algo_cfg
 
 
-def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict]:
-    ckpt = load_checkpoint(args.resume)
+def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict, RunConfig]:
+    """The resumed run's config (with this session's flags), its algo config, the checkpoint,
+    and the config to record (without one-off flags unless ``--save-flags``)."""
     if args.config is not None:
         raise ConfigError("--resume takes the configuration from the checkpoint; drop --config")
+    ckpt = load_checkpoint(args.resume)
+    where = f"{Path(args.resume) / 'checkpoint.pt' if Path(args.resume).is_dir() else args.resume}"
     run_values = dict(ckpt["run_config"])
+    saved_values = dict(run_values)
     for k in ("task", "algo", "seed"):
         v = getattr(args, k)
         if v is not None and v != run_values[k]:
@@ -221,9 +236,15 @@ def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict]:
         v = getattr(args, k, None)
         if v is not None:
             run_values[k] = v
+            if k == "total_steps" or args.save_flags:
+                saved_values[k] = v
     if args.no_progress:
         run_values["progress"] = False
-    run = config_from_dict(RunConfig, run_values, "resume")
+        if args.save_flags:
+            saved_values["progress"] = False
+    run = config_from_dict(RunConfig, run_values, f"{where}: run_config (with the flags)")
+    saved = config_from_dict(RunConfig, saved_values, f"{where}: run_config")
+    check_task_name(run.task, f"{where}: run_config.task")
     _, cfg_cls = ALGOS[run.algo]
     algo_cfg = config_from_dict(cfg_cls, dict(ckpt["algo_config"]), f"checkpoint[{run.algo}]")
     algo_cfg = apply_algo_flags(args, run.algo, algo_cfg)
@@ -232,12 +253,19 @@ def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict]:
             f"note: the run already has {ckpt['counters']['global_step']} steps >= "
             f"total_steps {run.total_steps}; pass a larger --total-steps to train further"
         )
-    return run, algo_cfg, ckpt
+    return run, algo_cfg, ckpt, saved
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.gym_id is not None:
+        if args.task is not None:
+            parser.error("give one of --task and --gym-id")
+        args.task = allow_gym_id(args.gym_id)
+    if args.save_flags and args.resume is None:
+        parser.error("--save-flags applies to --resume only")
     if args.help_config:
         print("top-level keys:\n" + describe_config(RunConfig))
         for name, (_, cls) in ALGOS.items():
@@ -250,15 +278,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.resume is not None:
             if args.run_dir is not None and Path(args.run_dir) != Path(args.resume):
                 raise ConfigError("--resume continues in RUN_DIR itself; drop --run-dir")
-            run, algo_cfg, ckpt = resolve_resume(args)
+            run, algo_cfg, ckpt, saved = resolve_resume(args)
             run_dir = args.resume
         else:
             run, algo_cfg = resolve(args)
-            ckpt = None
+            ckpt, saved = None, None
             run_dir = args.run_dir or default_run_dir(run.task, run.algo, run.seed)
             if (Path(run_dir) / "checkpoint.pt").exists():
                 raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir}")
-        trainer = Trainer(run, algo_cfg, Path(run_dir), command=command, resume=ckpt)
+        trainer = Trainer(
+            run, algo_cfg, Path(run_dir), command=command, resume=ckpt, saved_run=saved
+        )
     except (ConfigError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

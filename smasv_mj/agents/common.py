@@ -76,6 +76,54 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     raise TypeError(f"unsupported config type {tp!r} at {where}")
 
 
+MAX_CONFIG_INT = 10**12
+"""Largest |integer| a configuration value may have (a step count beyond it is an overflow)."""
+MAX_CONFIG_FLOAT = 1e12
+"""Largest |number| a configuration value may have."""
+SIZE_LIMITS = {
+    "buffer_size": (1, 10**7),
+    "batch_size": (1, 10**6),
+    "n_steps": (1, 10**7),
+    "minibatches": (1, 10**6),
+    "epochs": (1, 10**4),
+    "updates_per_step": (1, 10**3),
+    "total_steps": (1, MAX_CONFIG_INT),
+    "eval_episodes": (1, 10**6),
+    "torch_threads": (0, 1024),
+}
+"""Allowed ranges of the settings that size memory or time: larger values would allocate or run
+without end, not train."""
+MAX_HIDDEN_WIDTH, MAX_HIDDEN_LAYERS = 65536, 64
+
+
+def _check_range(where: str, key: str, v: Any, default: Any) -> None:
+    """ConfigError naming ``where`` for a number that no setting can mean: non-finite (NaN only
+    where the default is NaN, a "use the rule" sentinel), beyond ``MAX_CONFIG_*``, or outside
+    ``SIZE_LIMITS`` / the hidden-width limits."""
+    if isinstance(v, float):
+        nan_ok = isinstance(default, float) and math.isnan(default)
+        if math.isnan(v) and nan_ok:
+            return
+        if not math.isfinite(v) or abs(v) > MAX_CONFIG_FLOAT:
+            raise ConfigError(
+                f"{where} = {v}: allowed a finite number within +-{MAX_CONFIG_FLOAT:g}"
+                + (" (or nan: the default rule)" if nan_ok else "")
+            )
+    elif isinstance(v, int) and not isinstance(v, bool):
+        lo, hi = SIZE_LIMITS.get(key, (-MAX_CONFIG_INT, MAX_CONFIG_INT))
+        if not lo <= v <= hi:
+            raise ConfigError(f"{where} = {v}: out of range, allowed [{lo}, {hi}]")
+    elif isinstance(v, tuple) and key.endswith("hidden"):
+        if len(v) > MAX_HIDDEN_LAYERS or not all(1 <= w <= MAX_HIDDEN_WIDTH for w in v):
+            raise ConfigError(
+                f"{where} = {list(v)}: allowed at most {MAX_HIDDEN_LAYERS} widths in "
+                f"[1, {MAX_HIDDEN_WIDTH}]"
+            )
+    elif isinstance(v, tuple):
+        for i, x in enumerate(v):
+            _check_range(f"{where}[{i}]", key, x, None)
+
+
 def config_from_dict(cls, values: dict[str, Any], where: str):
     """Build config dataclass ``cls`` from ``values``: unknown keys, wrong types and values
     that ``cls.validate`` rejects raise ``ConfigError`` naming ``where.key``."""
@@ -88,6 +136,9 @@ def config_from_dict(cls, values: dict[str, Any], where: str):
             f"valid keys: {', '.join(sorted(names))}"
         )
     kwargs = {k: _coerce(v, hints[k], f"{where}.{k}") for k, v in values.items()}
+    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+    for k, v in kwargs.items():
+        _check_range(f"{where}.{k}", k, v, defaults.get(k))
     cfg = cls(**kwargs)
     validate = getattr(cfg, "validate", None)
     if validate is not None:

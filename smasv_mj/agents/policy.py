@@ -16,11 +16,19 @@ from typing import Any
 import numpy as np
 import torch
 
+from smasv_mj.agents.checkpoint import (
+    CHECKPOINT_FORMAT,
+    POLICY_FORMAT,
+    CheckpointError,
+    CheckpointNotFoundError,
+    load_policy_file,
+    newest_policy_source,
+)
 from smasv_mj.agents.networks import DeterministicActor, GaussianActor, SquashedGaussianActor
 
+__all__ = ["CHECKPOINT_FORMAT", "POLICY_FORMAT", "Policy", "load_policy", "PRETRAINED_PATH"]
+
 PRETRAINED_PATH = Path(__file__).resolve().parent / "pretrained" / "sac_env_train.pt"
-POLICY_FORMAT = "smasv_mj.policy/1"
-CHECKPOINT_FORMAT = "smasv_mj.checkpoint/1"
 
 _ACTORS = {
     "squashed_gaussian": SquashedGaussianActor,
@@ -98,11 +106,17 @@ def policy_meta_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
 
 def load_policy(source: str | Path = "pretrained") -> Policy:
     """The deterministic policy of ``source``: ``"pretrained"`` (the shipped SAC policy for
-    ``env_train``), a policy file, a checkpoint file, or a run folder."""
+    ``env_train``), a policy file, a checkpoint file, or a run folder (its newer of
+    ``policy.pt`` and ``checkpoint.pt`` by the step they record).
+
+    Raises:
+        CheckpointNotFoundError: nothing at ``source`` (also a ``FileNotFoundError``).
+        CheckpointError: a damaged, inconsistent or non-finite file, naming it.
+    """
     if str(source) == "pretrained":
         path = PRETRAINED_PATH
         if not path.exists():
-            raise FileNotFoundError(
+            raise CheckpointNotFoundError(
                 f"no pretrained policy at {path}. Train one with "
                 "`python -m smasv_mj.train --algo sac --task env_train` and load its "
                 "run folder (runs/<task>__sac__<seed>__<time>) or its policy.pt instead."
@@ -110,18 +124,15 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
     else:
         path = Path(source)
         if path.is_dir():
-            for name in ("policy.pt", "checkpoint.pt"):
-                if (path / name).exists():
-                    path = path / name
-                    break
-            else:
-                raise FileNotFoundError(f"{source}: no policy.pt or checkpoint.pt in this folder")
-        if not path.exists():
-            raise FileNotFoundError(f"{source}: no such policy file")
-    data = torch.load(path, map_location="cpu", weights_only=True)
-    fmt = data.get("format") if isinstance(data, dict) else None
-    if fmt == CHECKPOINT_FORMAT:
-        data = policy_meta_from_checkpoint(data)
-    elif fmt != POLICY_FORMAT:
-        raise ValueError(f"{path}: not a smasv_mj policy or checkpoint (format {fmt!r})")
-    return Policy(data)
+            path = newest_policy_source(path)
+        elif not path.exists():
+            raise CheckpointNotFoundError(f"{source}: no such policy file")
+    meta = load_policy_file(path)
+    try:
+        return Policy(meta)
+    except (ValueError, RuntimeError, KeyError, TypeError) as exc:
+        # load_state_dict: missing or misshapen weights for the recorded actor.
+        detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
+        raise CheckpointError(
+            f"{path}: the weights do not fit the recorded actor: {detail}"
+        ) from None
