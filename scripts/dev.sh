@@ -2,15 +2,32 @@
 # One entry point for the repo's contract (README):
 #   bash scripts/dev.sh test    set up and run the test suite
 #   bash scripts/dev.sh train   set up and run the main job (SAC on the training sea)
-#   bash scripts/dev.sh setup   set up only
+#   bash scripts/dev.sh setup   set up only (always runs the whole set-up)
 # Set-up is idempotent: a .venv beside this script, torch's CPU wheel first (a bare torch
 # requirement would pull a multi-GB CUDA build), then the package with its test extras.
+# test and train skip it when nothing it depends on changed: a stamp in the venv records the
+# hash of pyproject.toml and setup.py and the Python version of the last complete set-up.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${SMASV_VENV:-.venv}
 PY=${PYTHON:-python3}
 
+STAMP="$VENV/.smasv-setup-stamp"
+
+stamp() {
+  { cat pyproject.toml setup.py; "$VENV/bin/python" -c 'import sys; print(sys.version)'; } \
+    | sha256sum | cut -d' ' -f1
+}
+
+setup_if_changed() {
+  if [ -x "$VENV/bin/python" ] && [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$(stamp)" ]; then
+    return 0
+  fi
+  setup
+}
+
 setup() {
+  rm -f "$STAMP"
   if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
   fi
@@ -31,6 +48,7 @@ setup() {
       echo "dev.sh: note: libosmesa6 not installed (no root/apt); rendering will use EGL only" >&2
     fi
   fi
+  stamp >"$STAMP"
 }
 
 cmd=${1:-test}
@@ -38,13 +56,13 @@ shift || true
 case "$cmd" in
   setup) setup ;;
   test)
-    setup
+    setup_if_changed
     export MUJOCO_GL=${MUJOCO_GL:-egl}
     # pytest exits 5 when it collects nothing: set -e makes that (and any failure) fail CI.
     "$VENV/bin/python" -m pytest -q "$@"
     ;;
   train)
-    setup
+    setup_if_changed
     export MUJOCO_GL=${MUJOCO_GL:-egl}
     # The default run: the paper's SAC on the training sea (the CLI picks up
     # train/sac_env_train.toml); flags override it (--total-steps N, --resume RUN_DIR, ...).
