@@ -40,6 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.cli import command_line
+
 COLREG_SCENARIOS = ("env3_colregs", "env4_colregs", "env7_colregs")
 MULTI_SHIP_SCENARIOS = ("multi_ship_3", "multi_ship_4")
 HALF_BEAM_M = 9.0
@@ -491,6 +493,7 @@ def evaluate(args, log=print) -> dict:
     return results
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m smasv_mj.evaluate",

@@ -28,6 +28,8 @@ import sys
 import time
 from pathlib import Path
 
+from smasv_mj.cli import command_line
+
 CAMERA_CHOICES = ("top", "chase", "follow", "both")
 
 
@@ -174,6 +176,7 @@ def render_episode(args) -> dict:
     return summary
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m smasv_mj.render",

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file
 from smasv_mj.agents.common import atomic_torch_save
 from smasv_mj.agents.envs import make_env
 from smasv_mj.agents.evaluation_stats import episode_row, summarize
@@ -35,6 +36,7 @@ from smasv_mj.agents.run_folder import (
     snapshot_steps,
 )
 from smasv_mj.agents.runner import episode_seed, load_checkpoint
+from smasv_mj.cli import command_line
 
 EXPORT_STREAM = 2  # episode-seed stream: not training (0), not in-training evaluation (1)
 VALIDATION_STREAM = 3  # for choosing among checkpoints, kept apart from the held-out stream
@@ -176,6 +178,7 @@ def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
     return 0
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m smasv_mj.agents.export", description=__doc__)
     p.add_argument("run_dir", type=Path, nargs="?")
@@ -250,7 +253,10 @@ def main(argv: list[str] | None = None) -> int:
             taken = snapshot_steps(args.run_dir, args.online)
             kind = "online-actor snapshot" if args.online else "snapshot"
             p.error(f"no {kind} at step {args.snapshot} in {path.parent}; steps: {taken}")
-        meta = torch.load(path, map_location="cpu", weights_only=True)
+        meta = dict(load_policy_file(path))
+        meta.pop("sha256", None)
+        if not isinstance(meta.get("counters"), dict):
+            raise CheckpointError(f"{path}: a snapshot records its counters; this file has none")
         counters = meta.pop("counters")
         meta.pop("in_training_eval", None)
     run = ckpt["run_config"]

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.cli import command_line
+
 
 def _plan(args):
     from smasv_mj.chart import load
@@ -114,6 +116,7 @@ def cmd_route(args) -> int:
     return 0
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
     from smasv_mj.chart import ChartError
     from smasv_mj.planning import PlanningError
