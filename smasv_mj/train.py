@@ -48,6 +48,7 @@ RUN_FLAGS = (
     "checkpoint_every",
     "log_every",
     "torch_threads",
+    "collectors",
 )
 RESUMABLE = (
     "total_steps",
@@ -58,6 +59,7 @@ RESUMABLE = (
     "log_every",
     "torch_threads",
     "progress",
+    "collectors",
 )
 # Algorithm settings a flag may set, new run or resumed. actor_ema changes what is evaluated
 # and shipped, not what is learned; the CAPS weights add an actor-loss term, a fine-tuning step
@@ -111,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-every", type=int)
     p.add_argument("--log-every", type=int)
     p.add_argument("--torch-threads", type=int)
+    p.add_argument(
+        "--collectors", type=int, metavar="N", help="sac/ddpg: N env worker processes (0: none)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--actor-ema",
