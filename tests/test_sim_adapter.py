@@ -289,3 +289,18 @@ def test_menagerie_scene_loads_and_runs_without_warnings():
         mujoco.mj_step(m, d)
     assert not d.warning.number.any()
     assert np.isfinite(d.qpos).all()
+
+
+def test_a_new_mujoco_warning_in_step_is_a_physics_error():
+    from dm_control.rl.control import PhysicsError
+
+    ph = _physics(lidar=False)
+    ph.set_pose("own", 0, 0, 0, P.service_speed_ms)
+    ph.step(5)  # no warning: no error
+    ph.data.qvel[0] = float("nan")
+    with pytest.raises(PhysicsError, match="BADQVEL"):
+        ph.step(5)
+    ph.data.qvel[0] = float("nan")
+    with ph.suppress_physics_errors():
+        ph.step(5)  # logged, not raised
+    assert mujoco.get_mjcb_control() is None

@@ -2,15 +2,20 @@
 callback, against the same scene stepped by MuJoCo without hydrodynamic forces, in one run.
 
 The scene is the open-water hull with 24 rangefinders (3.5 nm) and a ring of cylinders
-around it (9 by default, the RL task's count). Three figures: ``ShipPhysics.step()`` called
-once per physics step (what a dm_control task does per substep), ``mj_step(m, d, n)`` with
-the callback installed (the callback's own cost), and bare ``mj_step`` (MuJoCo alone).
+around it (9 by default, the RL task's count). Five figures, each the best of ``repeats``
+rounds that take every way in turn (so a busy machine slows them alike):
+``ShipPhysics.step()`` called once per physics step (what the IMO trials do) and
+``mj_step(m, d, n)`` with the callback installed (the callback's own cost), each with the
+compiled C kernel and with the Python callback, and bare ``mj_step`` with no callback and the
+same sensors (MuJoCo alone; gravity off, so that without buoyancy the hull stays on the
+waterline and the rays see the same scene).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import time
 
 import mujoco
@@ -36,12 +41,16 @@ def bench_scene_xml(n_cylinders: int = 9, lidar: bool = True, dt_s: float = 0.05
     return single_hull_scene_xml("own", lidar=lidar, timestep_s=dt_s, extra_worldbody="".join(cyl))
 
 
-def _rate(fn, n: int, repeats: int) -> float:
-    best = 0.0
+def _rates(ways: dict, n: int, repeats: int) -> dict:
+    """Best steps/s of each way over ``repeats`` rounds, every round taking each way in turn;
+    a way is ``(reset, run)``."""
+    best = dict.fromkeys(ways, 0.0)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn(n)
-        best = max(best, n / (time.perf_counter() - t0))
+        for key, (reset, run) in ways.items():
+            reset()
+            t0 = time.perf_counter()
+            run(n)
+            best[key] = max(best[key], n / (time.perf_counter() - t0))
     return best
 
 
@@ -52,47 +61,78 @@ def measure(
     lidar: bool = True,
     repeats: int = 3,
 ) -> dict:
-    """Steps/s of the three ways of stepping the same scene (best of ``repeats``)."""
+    """Steps/s of the ways of stepping the same scene (best of ``repeats`` rounds).
+
+    ``hydro_*`` keys are the default backend (the C kernel where it builds, ``backend``
+    says), ``python_*`` the Python callback."""
     from smasv_mj.sim import ShipPhysics
 
-    physics = ShipPhysics.from_xml_string(bench_scene_xml(n_cylinders, lidar, dt_s))
-    params = physics.hull_parameters("own")
-    m, d = physics.model.ptr, physics.data.ptr
+    xml = bench_scene_xml(n_cylinders, lidar, dt_s)
+    physics = {
+        "hydro": ShipPhysics.from_xml_string(xml),
+        "python": ShipPhysics.from_xml_string(xml, hydro_backend="python"),
+    }
+    gravity_off = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 
-    def reset():
-        with physics.reset_context():
-            physics.set_pose("own", 0.0, 0.0, 0.0, params.service_speed_ms)
-        physics.set_rudder_command("own", deg_to_rad(20.0))
+    def reset_of(ph):
+        def reset():
+            with ph.reset_context():
+                ph.set_pose("own", 0.0, 0.0, 0.0, ph.hull_parameters("own").service_speed_ms)
+            ph.set_rudder_command("own", deg_to_rad(20.0))
 
-    def per_call(n):
-        step = physics.step
-        for _ in range(n):
-            step()
+        return reset
 
-    def batched(n):
-        with physics.hydro.installed():
-            mujoco.mj_step(m, d, n)
+    def per_call(ph):
+        def run(n):
+            step = ph.step
+            for _ in range(n):
+                step()
 
-    def bare(n):
-        mujoco.mj_step(m, d, n)
+        return reset_of(ph), run
 
+    def batched(ph):
+        m, d = ph.model.ptr, ph.data.ptr
+
+        def run(n):
+            with ph.hydro.installed():
+                mujoco.mj_step(m, d, n)
+
+        return reset_of(ph), run
+
+    def bare(ph):
+        m, d = ph.model.ptr, ph.data.ptr
+
+        def run(n):
+            m.opt.disableflags |= gravity_off
+            try:
+                mujoco.mj_step(m, d, n)
+            finally:
+                m.opt.disableflags &= ~gravity_off
+
+        return reset_of(ph), run
+
+    ways = {
+        "hydro_step_per_call": per_call(physics["hydro"]),
+        "python_step_per_call": per_call(physics["python"]),
+        "hydro_mj_step_n": batched(physics["hydro"]),
+        "python_mj_step_n": batched(physics["python"]),
+        "mujoco_only": bare(physics["hydro"]),
+    }
+    rates = _rates(ways, steps, repeats)
     out = {
         "steps": steps,
         "dt_s": dt_s,
         "n_cylinders": n_cylinders,
         "lidar_beams": 24 if lidar else 0,
+        "backend": physics["hydro"].hydro.backend,
+        "load_average_1min": os.getloadavg()[0],
+        "cpus": os.cpu_count(),
     }
-    for key, fn in (
-        ("hydro_step_per_call", per_call),
-        ("hydro_mj_step_n", batched),
-        ("mujoco_only", bare),
-    ):
-        reset()
-        out[f"{key}_steps_per_s"] = _rate(fn, steps, repeats)
-    out["warnings"] = int(sum(d.warning.number))
-    out["ratio_hydro_over_mujoco"] = (
-        out["hydro_step_per_call_steps_per_s"] / out["mujoco_only_steps_per_s"]
-    )
+    out.update({f"{key}_steps_per_s": v for key, v in rates.items()})
+    out["warnings"] = int(sum(int(sum(ph.data.warning.number)) for ph in physics.values()))
+    raw = out["mujoco_only_steps_per_s"]
+    out["ratio_hydro_over_mujoco"] = out["hydro_step_per_call_steps_per_s"] / raw
+    out["ratio_python_over_mujoco"] = out["python_step_per_call_steps_per_s"] / raw
     out["target_steps_per_s"] = TARGET_STEPS_PER_S
     out["meets_target"] = out["hydro_step_per_call_steps_per_s"] >= TARGET_STEPS_PER_S
     return out
@@ -116,16 +156,22 @@ def main(args) -> int:
         return 0
     print(
         f"physics: hull + {r['n_cylinders']} cylinders + {r['lidar_beams']} rays, "
-        f"dt {r['dt_s']} s, {r['steps']} steps, best of {args.repeats}"
+        f"dt {r['dt_s']} s, {r['steps']} steps, best of {args.repeats}; "
+        f"cpus={r['cpus']} load average (1 min) {r['load_average_1min']:.2f}"
     )
+    print(f"  hydrodynamics backend: {r['backend']}")
+    raw = r["mujoco_only_steps_per_s"]
     rows = (
-        ("ShipPhysics.step() with Fossen callback", r["hydro_step_per_call_steps_per_s"]),
-        ("mj_step(n) with Fossen callback", r["hydro_mj_step_n_steps_per_s"]),
-        ("mj_step(n), no hydrodynamics", r["mujoco_only_steps_per_s"]),
+        ("ShipPhysics.step(), C kernel", r["hydro_step_per_call_steps_per_s"]),
+        ("ShipPhysics.step(), Python callback", r["python_step_per_call_steps_per_s"]),
+        ("mj_step(n), C kernel", r["hydro_mj_step_n_steps_per_s"]),
+        ("mj_step(n), Python callback", r["python_mj_step_n_steps_per_s"]),
+        ("mj_step(n), no callback (MuJoCo alone)", raw),
     )
+    if not r["backend"].startswith("C kernel"):
+        rows = ((label.replace("C kernel", "default"), v) for label, v in rows)
     for label, value in rows:
-        print(f"  {label:40s}: {value:10.0f} steps/s")
-    print(f"  {'ratio hydro / MuJoCo-only':40s}: {r['ratio_hydro_over_mujoco']:10.3f}")
+        print(f"  {label:40s}: {value:10.0f} steps/s  {value / raw:6.3f}x MuJoCo alone")
     verdict = "meets" if r["meets_target"] else "BELOW"
     print(f"  target {r['target_steps_per_s']:.0f} steps/s with hydrodynamics: {verdict}")
     return 0

@@ -102,6 +102,10 @@ BACKENDS = ("auto", "c", "python")
 _BOUND: dict[int, int] = {}
 """Model address -> address of the hull table the C kernel has registered for it."""
 
+_KERNEL_PREVIOUS: list[int | None] = [None]
+"""Address of the C callback the kernel hands unknown models to (it starts with none); only
+this module sets it, so the mirror saves a ctypes call per step."""
+
 _NESTED = object()
 
 
@@ -156,6 +160,7 @@ class HydroForces:
                 self._backend = f"Python ({kernel.unavailable_reason()})"
             else:
                 self._lib = lib
+                self._cb = kernel.callback()
                 self._backend = "C kernel"
                 self._table = self._c_table()
                 self._model_addr = int(model._address)
@@ -208,7 +213,7 @@ class HydroForces:
     # Contacts ------------------------------------------------------------------------------
     def clear_contacts(self) -> None:
         """Forget the recorded contacts (see :meth:`touched`)."""
-        self._touched[:] = 0
+        self._touched.fill(0)
 
     def touched(self, name: str) -> bool:
         """Whether hull ``name`` was in a contact at a physics step since :meth:`clear_contacts`."""
@@ -363,16 +368,18 @@ class HydroForces:
         previous = mujoco.get_mjcb_control()
         lib = self._lib
         if lib is not None:
-            cb = kernel.callback()
+            cb = self._cb
             if previous is cb:  # already installed (another physics object's block)
                 self._bind()
                 self.last_backend = self._backend
                 return _NESTED
-            addr = kernel.c_address(previous) if previous is not None else None
+            addr = None if previous is None else kernel.c_address(previous)
             if previous is None or addr is not None:
                 self._bind()
-                before = lib.smasv_hydro_get_previous()
-                lib.smasv_hydro_set_previous(addr)
+                before = _KERNEL_PREVIOUS[0]
+                if addr != before:
+                    lib.smasv_hydro_set_previous(addr)
+                    _KERNEL_PREVIOUS[0] = addr
                 mujoco.set_mjcb_control(cb)
                 self.last_backend = self._backend
                 return previous, True, before
@@ -395,7 +402,9 @@ class HydroForces:
         previous, used_c, before = token
         mujoco.set_mjcb_control(previous)
         if used_c:
-            self._lib.smasv_hydro_set_previous(before)
+            if _KERNEL_PREVIOUS[0] != before:
+                self._lib.smasv_hydro_set_previous(before)
+                _KERNEL_PREVIOUS[0] = before
         else:
             self._previous = None
             self._previous_is_c = False

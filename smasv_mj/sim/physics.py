@@ -153,7 +153,8 @@ class ShipPhysics(engine.Physics):
         """
         m, d = self._raw
         hydro = self._hydro
-        np.copyto(self._warnings_before, self._warnings)
+        warnings = self._warnings
+        before = warnings.tolist()  # the counters only grow: a change is a new warning
         token = hydro.enter()
         try:
             if after_each is None:
@@ -164,11 +165,13 @@ class ShipPhysics(engine.Physics):
                     after_each(d)
         finally:
             hydro.exit(token)
-        new = np.greater(self._warnings, self._warnings_before, out=self._new_warnings)
-        if new.any():
-            self._raise_new_warnings()
+        if warnings.tolist() != before:
+            self._raise_new_warnings(before)
 
-    def _raise_new_warnings(self) -> None:
+    def _raise_new_warnings(self, before) -> None:
+        self._warnings_before[:] = before
+        if not np.greater(self._warnings, self._warnings_before, out=self._new_warnings).any():
+            return
         names = np.compress(self._new_warnings, list(mujoco.mjtWarning.__members__))
         message = engine._INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
         if self._warnings_cause_exception:

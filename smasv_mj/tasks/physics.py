@@ -102,5 +102,5 @@ class NavigationPhysics(ShipPhysics):
         touched it at any physics step of the last ``step`` call."""
         if self._hydro.touched(name):
             return True
-        d = self.data.ptr
+        d = self._raw[1]
         return bool(d.ncon) and name in self._hulls_in(d)
