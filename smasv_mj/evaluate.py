@@ -1,17 +1,24 @@
-"""``python -m smasv_mj.evaluate``: the paper's three experiments for one policy.
+"""``python -m smasv_mj.evaluate``: the paper's three experiments, and the COLREG battery.
 
-    python -m smasv_mj.evaluate --policy pretrained --episodes 10 --out renders/eval
+    python -m smasv_mj.evaluate --policy pretrained --out renders/eval
     python -m smasv_mj.evaluate --policy autopilot --quick
+    python -m smasv_mj.evaluate --battery colregs [--per-type N] [--seed S] [--json F]
 
 1. **Generalisation** (the paper's Sec. 4.3): the eight sea areas and ``chesapeake``, each
-   with random unknown obstacles near the A* route, ``--episodes`` episodes (seeds
-   ``--seed`` …): success (goal reached), collision, grounding, sailed length against the A*
-   length, minimum distance to obstacles and to land.
+   with random unknown obstacles (1-3) near the A* route, ``--episodes`` episodes (default
+   20; seeds ``--seed`` ...). ``--routes legs`` (default): a leg of ``--leg-nm`` (10-30 nm)
+   drawn inside the area for every episode (:mod:`smasv_mj.evaluation.legs`: start and goal
+   on water at least the safe distance from land, joined by an A* route); ``--routes
+   default``: the area's full default route (20-1,276 km, hours of simulation each). Success
+   (goal reached), collision, grounding, sailed length against the A* length, minimum distance
+   to obstacles and to land.
 2. **COLREG verification** (the paper's Table 4): ``env3_colregs``, ``env4_colregs``,
    ``env7_colregs``; per target ship the encounter detected (an
-   :class:`~smasv_mj.colregs.EncounterTracker` over the recorded states), the action taken
-   (side, degrees of course change, range when it began), the minimum distance and the
-   compliance score (:func:`smasv_mj.colregs.score_encounter`).
+   :class:`~smasv_mj.colregs.EncounterTracker` over the recorded states), the minimum distance,
+   the compliance score (:func:`smasv_mj.colregs.score_encounter`), and the own ship's first
+   avoidance manoeuvre read against the same episode with no target ship
+   (:mod:`smasv_mj.evaluation.counterfactual`: side, time, range to each target then), and for
+   stand-on targets whether course was held until action was permitted (Rule 17(a)).
 3. **Multi-ship** (``multi_ship_3``, ``multi_ship_4``): every ship whose scenario says
    ``behaviour = "policy"`` runs the same policy as the own ship: does every ship reach its
    goal, and the minimum separation of every pair.
@@ -20,11 +27,19 @@ Writes ``report.md``, ``results.json`` and ``figures/*.png`` under ``--out``. ``
 episode per area and at most ``--max-steps`` (default 2000) control steps per sea-area
 episode, so long routes end truncated (``max_steps``) and their success is not judged; every
 section is still produced. A task that fails to load or to run is reported in its section with
-the error; the evaluation goes on.
+the error; the evaluation goes on, and the command exits 1 at the end.
+
+``--battery colregs`` runs the COLREG evaluation battery instead
+(:mod:`smasv_mj.evaluation.battery`): ``--per-type`` (default 5) encounters of every type
+drawn from ``--seed``'s held-out stream, printed as tables per episode type and per encounter
+kind (``--json F`` keeps every episode).
 
 Collision check: besides the task's own outcome, the report counts *geometric* contacts: the
-hull centre came within the half beam (9 m) of a cylinder's edge. The two should agree; a
+hull centre came within the half beam of a cylinder's edge. The two should agree; a
 difference points at the task's contact detection.
+
+Learned policies run with one torch thread: a small MLP per decision gains nothing from more,
+and on a loaded machine two threads made it ten times slower.
 """
 
 from __future__ import annotations
@@ -34,19 +49,27 @@ import enum
 import json
 import math
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-from smasv_mj.cli import command_line
+from smasv_mj.cli import command_line, report
 
 COLREG_SCENARIOS = ("env3_colregs", "env4_colregs", "env7_colregs")
 MULTI_SHIP_SCENARIOS = ("multi_ship_3", "multi_ship_4")
-HALF_BEAM_M = 9.0
 QUICK_MAX_STEPS = 2000
-NM = 1852.0
+ROUTES = ("legs", "default")
+BATTERIES = ("colregs",)
+
+
+def half_beam_m() -> float:
+    """Half the hull's beam, from the hull model (a centre this close to an edge touches)."""
+    from smasv_mj.tasks.navigation import BEAM_HULL_EXTENT_M
+
+    return float(BEAM_HULL_EXTENT_M[len(BEAM_HULL_EXTENT_M) // 4])
 
 
 def sea_areas() -> list[str]:
@@ -62,8 +85,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="pretrained",
         help="pretrained | autopilot | random | PATH (policy.pt, checkpoint.pt or run folder)",
     )
-    p.add_argument("--episodes", type=int, help="episodes per sea area (default 5; --quick 1)")
-    p.add_argument("--seed", type=int, default=0, help="first episode seed")
+    p.add_argument("--episodes", type=int, help="episodes per sea area (default 20; --quick 1)")
+    p.add_argument("--seed", type=int, default=0, help="first episode seed (battery: its seed)")
     p.add_argument("--out", type=Path, default=Path("renders/eval"))
     p.add_argument("--quick", action="store_true", help="small budget; every section still runs")
     p.add_argument(
@@ -73,37 +96,97 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "sea areas)",
     )
     p.add_argument("--areas", help="comma-separated subset of the sea areas")
+    p.add_argument(
+        "--routes",
+        choices=ROUTES,
+        default="legs",
+        help="sea areas: a leg drawn inside the area per episode (default) or its default route",
+    )
+    p.add_argument(
+        "--leg-nm",
+        default="10,30",
+        help="MIN,MAX straight-line start-goal distance of a leg, nm (default 10,30)",
+    )
     p.add_argument("--colregs", help="comma-separated COLREG scenarios (default env3,env4,env7)")
     p.add_argument("--multi", help="comma-separated multi-ship scenarios")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-
-
-def _label(x) -> str:
-    return str(x.value) if isinstance(x, enum.Enum) else str(x or "")
+    p.add_argument(
+        "--battery",
+        choices=BATTERIES,
+        help="run this evaluation battery instead of the three experiments",
+    )
+    p.add_argument(
+        "--per-type", type=int, default=5, help="battery: episodes per encounter type (default 5)"
+    )
+    p.add_argument("--json", type=Path, help="battery: write every episode's readings here")
 
 
 def _err(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-def _r(x, nd=1):
-    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else round(x, nd)
+def _attempt(res: dict, what: str, log, fn):
+    """``fn()``, or None with the error recorded in ``res`` and logged: a task that fails to
+    load or run is reported in its section and the evaluation goes on."""
+    try:
+        return fn()
+    except Exception as exc:  # noqa: BLE001 - reported, the evaluation goes on
+        res["error"] = _err(exc)
+        res["traceback"] = traceback.format_exc(limit=4)
+        log(f"  {what}: FAILED {_err(exc)}")
+        return None
+
+
+def _leg_range_m(spec: str) -> tuple[float, float]:
+    from smasv_mj.units import nm_to_m
+
+    try:
+        lo, hi = (float(v) for v in spec.split(","))
+    except ValueError:
+        raise ValueError(f"--leg-nm must be MIN,MAX in nm (e.g. 10,30), got {spec!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise ValueError(f"--leg-nm must satisfy 0 < MIN <= MAX, got {spec!r}")
+    return nm_to_m(lo), nm_to_m(hi)
 
 
 # --------------------------------------------------------------------------- section 1
-def run_areas(source, areas, episodes, seed, max_steps, fig_dir, log) -> dict:
+def _area_env(area: str, seed: int, routes: str, leg_range_m, folder: Path):
+    """The episode's environment: the area's default route, or a leg drawn from ``seed``."""
     import smasv_mj
+
+    if routes == "default":
+        return smasv_mj.load(area, seed=seed)
+    from smasv_mj.chart import load as load_chart
+    from smasv_mj.evaluation.legs import leg_scenario, sample_leg
+    from smasv_mj.evaluation.scenario_files import write_scenario
+
+    rng = np.random.default_rng([LEG_ENTROPY, seed])
+    leg = sample_leg(load_chart(area), rng, leg_range_m)
+    name = f"{area}_leg_{seed}"
+    path = write_scenario(leg_scenario(area, leg, name), folder, name)
+    return smasv_mj.load(str(path), seed=seed, unknown_obstacles=LEG_UNKNOWN_OBSTACLES)
+
+
+LEG_ENTROPY = 0x1E65
+"""Entropy word of the leg draws: ``default_rng([LEG_ENTROPY, episode seed])``."""
+LEG_UNKNOWN_OBSTACLES = (1, 3)
+"""Unknown obstacles per leg episode, (min, max): what the sea-area tasks place."""
+
+
+def run_areas(source, areas, episodes, seed, max_steps, fig_dir, log, routes, leg_range_m, folder):
     from smasv_mj.evaluation import run_episode
 
+    hb = half_beam_m()
     out = {}
     for area in areas:
         res = {"episodes": [], "error": None}
         out[area] = res
         for i in range(episodes):
             s = seed + i
-            try:
-                env = smasv_mj.load(area, seed=s)
-                rec = run_episode(
+
+            def one(s=s, area=area):
+                env = _area_env(area, s, routes, leg_range_m, folder)
+                return run_episode(
                     env,
                     source.make(env, "own"),
                     task=area,
@@ -111,19 +194,19 @@ def run_areas(source, areas, episodes, seed, max_steps, fig_dir, log) -> dict:
                     policy_label=source.label,
                     max_steps=max_steps,
                 )
-            except Exception as exc:  # noqa: BLE001 - reported, the evaluation goes on
-                res["error"] = _err(exc)
-                res["traceback"] = traceback.format_exc(limit=4)
-                log(f"  {area} seed {s}: FAILED {_err(exc)}")
+
+            rec = _attempt(res, f"{area} seed {s}", log, one)
+            if rec is None:
                 break
             summ = rec.summary()
             summ["geometric_contact"] = bool(
-                summ["min_d_cylinder_m"] is not None and summ["min_d_cylinder_m"] < HALF_BEAM_M
+                summ["min_d_cylinder_m"] is not None and summ["min_d_cylinder_m"] < hb
             )
             res["episodes"].append(summ)
             log(
                 f"  {area} seed {s}: {rec.outcome} ({rec.ended_by}) after {rec.steps} steps, "
-                f"sailed/A* {summ['sailed_over_route']:.3f}, {rec.wall_s:.1f} s"
+                f"A* {rec.route_length_m / 1852:.1f} nm, sailed/A* "
+                f"{summ['sailed_over_route']:.3f}, {rec.wall_s:.1f} s"
             )
             if i == 0 and fig_dir is not None:
                 from smasv_mj.viz import plots
@@ -167,84 +250,35 @@ def _aggregate(eps: list[dict]) -> dict:
 
 
 # --------------------------------------------------------------------------- section 2
-def _states(arr):
-    from smasv_mj.colregs import ShipState
-
-    return [ShipState(*(float(v) for v in row)) for row in arr]
-
-
-def analyse_encounter(rec, target: str) -> dict:
-    """Encounter, action, minimum distance and compliance of the own ship against ``target``."""
-    from smasv_mj.colregs import Encounter, EncounterTracker, score_encounter
-
-    mask = rec.sailing_or_last(target)
-    t = rec.t_s[mask]
-    own = rec.ships["own"][mask]
-    tgt = rec.ships[target][mask]
-    rng = np.hypot(tgt[:, 0] - own[:, 0], tgt[:, 1] - own[:, 1])
-    out = {"target": target, "samples": int(mask.sum()), "min_distance_m": float(rng.min())}
-    tracker = EncounterTracker()
-    detected = None
-    for k, (o, g) in enumerate(zip(_states(own), _states(tgt), strict=True)):
-        enc = tracker.update(o, g, float(t[k]))
-        if enc is not Encounter.NONE and detected is None:
-            detected = (enc.value, float(t[k]), float(rng[k]))
-    out["encounter_detected"] = detected[0] if detected else "none"
-    out["detected_at_s"] = detected[1] if detected else None
-    out["detected_at_range_m"] = detected[2] if detected else None
-    if len(t) < 2:
-        out["compliance"] = None
-        return out
-    sc = score_encounter(t, own, tgt)
-    f = sc.facts
-    stbd = f.get("max_starboard_change_rad") or 0.0
-    port = f.get("max_port_change_rad") or 0.0
-    manoeuvre = f.get("t_manoeuvre_s")
-    out.update(
-        scored_encounter=sc.encounter.value,
-        role=sc.role.value,
-        compliance=float(sc.score),
-        safety=float(sc.safety),
-        penalties={k: float(v) for k, v in sc.penalties.items()},
-        action_side=("none" if manoeuvre is None else ("starboard" if stbd >= port else "port")),
-        action_deg=float(math.degrees(max(stbd, port))) if manoeuvre is not None else 0.0,
-        starboard_deg=float(math.degrees(stbd)),
-        port_deg=float(math.degrees(port)),
-        action_at_s=manoeuvre,
-        action_at_range_m=f.get("range_at_manoeuvre_m"),
-        separation_at_cpa_m=f.get("separation_m"),
-    )
-    return out
-
-
-def run_scenarios(source, names, seed, max_steps, fig_dir, log, *, multi: bool) -> dict:
+def run_scenarios(source, names, seed, max_steps, fig_dir, log, *, multi: bool, folder) -> dict:
     import smasv_mj
     from smasv_mj.evaluation import drive_targets_with, run_episode
+    from smasv_mj.evaluation.counterfactual import read_against_twin, twin_environment
+
+    def episode(env, name):
+        return run_episode(
+            env,
+            source.make(env, "own"),
+            task=name,
+            seed=seed,
+            policy_label=source.label,
+            max_steps=max_steps,
+        )
 
     out = {}
     for name in names:
         res = {"error": None}
         out[name] = res
-        try:
+
+        def one(name=name):
             env = smasv_mj.load(name, seed=seed)
-            labels = {}
-            scenario = env.task.world.scenario
-            if scenario is not None:
-                labels = {t.name: _label(getattr(t, "label", "")) for t in scenario.targets}
             taken = drive_targets_with(env, source)
-            rec = run_episode(
-                env,
-                source.make(env, "own"),
-                task=name,
-                seed=seed,
-                policy_label=source.label,
-                max_steps=max_steps,
-            )
-        except Exception as exc:  # noqa: BLE001 - reported, the evaluation goes on
-            res["error"] = _err(exc)
-            res["traceback"] = traceback.format_exc(limit=4)
-            log(f"  {name}: FAILED {_err(exc)}")
+            return episode(env, name), taken
+
+        got = _attempt(res, name, log, one)
+        if got is None:
             continue
+        rec, taken = got
         res["episode"] = rec.summary()
         res["policy_ships"] = ["own", *taken]
         if multi:
@@ -266,19 +300,23 @@ def run_scenarios(source, names, seed, max_steps, fig_dir, log, *, multi: bool) 
                 f"{res['min_separation_all_m']:.0f} m"
             )
         else:
-            res["targets"] = []
-            for target in rec.ships:
-                if target == "own":
-                    continue
-                a = analyse_encounter(rec, target)
-                a["label"] = labels.get(target, "")
-                res["targets"].append(a)
+            free = _attempt(
+                res,
+                f"{name} (no-target twin)",
+                log,
+                lambda name=name: episode(twin_environment(name, seed, folder), name),
+            )
+            if free is None:
+                continue
+            res["first_manoeuvre"], res["targets"] = read_against_twin(rec, free)
+            fm = res["first_manoeuvre"]
             log(
-                f"  {name}: own {rec.outcome}; "
+                f"  {name}: own {rec.outcome}; first manoeuvre {fm['side']}"
+                + ("" if fm["t_s"] is None else f" at {fm['t_s'] / 60:.1f} min")
+                + "; "
                 + ", ".join(
-                    f"{a['target']} {a['encounter_detected']} score {a['compliance']:.2f}"
-                    if a.get("compliance") is not None
-                    else f"{a['target']} -"
+                    f"{a['target']} {a['encounter_detected']} CPA {a['cpa_m']:.0f} m"
+                    + ("" if a["compliance"] is None else f" score {a['compliance']:.2f}")
                     for a in res["targets"]
                 )
             )
@@ -307,9 +345,12 @@ def write_report(results: dict, out: Path) -> Path:
         f"max steps per sea-area episode: {results['max_steps_areas'] or 'none (time limit)'}; "
         f"wall time {results['wall_s']:.0f} s. Command: `{results['command']}`",
         "",
+        f"Sea-area routes: {results['routes_text']}.",
+        "",
         "Distances are from the hull centre (midships): to a cylinder's edge, to the nearest "
         "land or forbidden cell of the chart raster (within one cell), centre to centre between "
-        f"ships. *Geometric contact*: the centre came within the half beam ({HALF_BEAM_M:.0f} m) "
+        f"ships. *Geometric contact*: the centre came within the half beam "
+        f"({half_beam_m():.0f} m) "
         "of a cylinder's edge. Success, collision and grounding rates are over the episodes "
         "that ended on their own (not cut by the step budget).",
         "",
@@ -362,37 +403,46 @@ def write_report(results: dict, out: Path) -> Path:
         "## 2. COLREG verification scenarios (paper Table 4)",
         "",
         "Per target ship: the scenario's label, the encounter an `EncounterTracker` detected on "
-        "the recorded states (and the range then), the own ship's action (the side and size of "
-        "its largest course change after risk appeared, and the range when it began), the "
-        "minimum distance and the compliance score (`smasv_mj.colregs.score_encounter`, 0–1).",
+        "the recorded states (and the range then), the own ship's first avoidance manoeuvre "
+        "(the first time its heading parts by more than "
+        f"{results.get('manoeuvre_threshold_deg', 5):.0f} deg from the same episode's with no "
+        "target ship, starboard positive: side, minutes from the start, range to this target "
+        "then), the closest approach (CPA), the compliance score "
+        "(`smasv_mj.colregs.score_encounter`, 0–1) and, where the own ship stands on (Rule "
+        "17(a)), the largest heading deviation from the no-target run before action was "
+        "permitted (range <= 1 nm or TCPA <= 4 min).",
         "",
-        "| scenario | own outcome (ended by) | target | label | detected | at range, m | action "
-        "| began at range, m | min distance, m | compliance | penalties |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | own outcome (ended by) | target | label | detected | at range, m "
+        "| first manoeuvre | range then, m | CPA, m | compliance | stand-on deviation "
+        "| penalties |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     notes = []
     for name, res in results["colregs"].items():
-        if res.get("error"):
-            md.append(f"| {name} | failed | – | – | – | – | – | – | – | – | – |")
-            notes.append(f"- `{name}` did not run: {res['error']}")
+        if res.get("error") or "targets" not in res:
+            md.append(f"| {name} | failed | – | – | – | – | – | – | – | – | – | – |")
+            notes.append(f"- `{name}` did not run: {res.get('error')}")
             continue
+        fm = res["first_manoeuvre"]
+        first = "none" if fm["t_s"] is None else f"{fm['side']} at {fm['t_s'] / 60:.1f} min"
         for a in res["targets"]:
-            action = (
-                "none"
-                if a.get("action_side") in (None, "none")
-                else f"{a['action_side']} {a['action_deg']:.0f}°"
-            )
             pen = ", ".join(f"{k} {v:.2f}" for k, v in (a.get("penalties") or {}).items() if v)
             comp = a.get("compliance")
             comp_s = "–" if comp is None else f"{comp:.2f}"
             if a.get("scored_encounter") == "none":
                 comp_s = f"no risk ({comp_s})"
+            so = a.get("stand_on")
+            so_s = (
+                "–"
+                if so is None
+                else f"{so['max_deviation_deg']:.1f}° ({'held' if so['held'] else 'not held'})"
+            )
             md.append(
                 f"| {name} | {res['episode']['outcome']} ({res['episode']['ended_by']}) | "
                 f"{a['target']} | {a['label']} | "
-                f"{a['encounter_detected']} | {_fmt_m(a['detected_at_range_m'])} | {action} | "
-                f"{_fmt_m(a.get('action_at_range_m'))} | {_fmt_m(a['min_distance_m'])} | "
-                f"{comp_s} | {pen or '–'} |"
+                f"{a['encounter_detected']} | {_fmt_m(a['detected_at_range_m'])} | {first} | "
+                f"{_fmt_m(a.get('range_at_first_manoeuvre_m'))} | {_fmt_m(a['cpa_m'])} | "
+                f"{comp_s} | {so_s} | {pen or '–'} |"
             )
     if notes:
         md += ["", *notes]
@@ -446,16 +496,15 @@ def evaluate(args, log=print) -> dict:
     from smasv_mj.evaluation import policy_source
 
     t0 = time.perf_counter()
-    episodes = args.episodes if args.episodes is not None else (1 if args.quick else 5)
+    episodes = args.episodes if args.episodes is not None else (1 if args.quick else 20)
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    leg_range_m = _leg_range_m(args.leg_nm)
     max_areas = (
         args.max_steps if args.max_steps is not None else (QUICK_MAX_STEPS if args.quick else None)
     )
-    out: Path = args.out
-    fig_dir = None if args.no_figures else out / "figures"
-    out.mkdir(parents=True, exist_ok=True)
-    source = policy_source(args.policy, seed=args.seed)
     all_areas = sea_areas()
     areas = all_areas if not args.areas else [a.strip() for a in args.areas.split(",")]
     unknown = [a for a in areas if a not in all_areas]
@@ -463,23 +512,47 @@ def evaluate(args, log=print) -> dict:
         raise ValueError(f"unknown sea area(s) {unknown}; known: {all_areas}")
     colregs = COLREG_SCENARIOS if not args.colregs else tuple(args.colregs.split(","))
     multi = MULTI_SHIP_SCENARIOS if not args.multi else tuple(args.multi.split(","))
+    source = policy_source(args.policy, seed=args.seed)
+    _one_torch_thread()
+    out: Path = args.out
+    fig_dir = None if args.no_figures else out / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(prefix="smasv_eval_"))
 
-    log(f"1. generalisation: {len(areas)} sea areas x {episodes} episode(s)")
-    res_areas = run_areas(source, areas, episodes, args.seed, max_areas, fig_dir, log)
+    routes_text = (
+        "each area's default start, goal and A* route"
+        if args.routes == "default"
+        else f"a leg drawn per episode, {leg_range_m[0] / 1852:g}-{leg_range_m[1] / 1852:g} nm "
+        "start to goal on water at least the safe distance from land, its A* route "
+        "(smasv_mj.evaluation.legs)"
+    )
+    log(f"1. generalisation: {len(areas)} sea areas x {episodes} episode(s), {args.routes}")
+    res_areas = run_areas(
+        source, areas, episodes, args.seed, max_areas, fig_dir, log, args.routes, leg_range_m,
+        folder,
+    )  # fmt: skip
     log("2. COLREG verification scenarios")
     res_colregs = run_scenarios(
-        source, colregs, args.seed, args.max_steps, fig_dir, log, multi=False
+        source, colregs, args.seed, args.max_steps, fig_dir, log, multi=False, folder=folder
     )
     log("3. multi-ship scenarios")
-    res_multi = run_scenarios(source, multi, args.seed, args.max_steps, fig_dir, log, multi=True)
+    res_multi = run_scenarios(
+        source, multi, args.seed, args.max_steps, fig_dir, log, multi=True, folder=folder
+    )
+    from smasv_mj.evaluation.counterfactual import MANOEUVRE_THRESHOLD_RAD
+
     results = {
         "policy": source.label,
         "policy_spec": args.policy,
         "quick": bool(args.quick),
         "episodes": episodes,
         "seed": args.seed,
+        "routes": args.routes,
+        "routes_text": routes_text,
+        "leg_range_m": list(leg_range_m),
         "max_steps_areas": max_areas,
         "max_steps_scenarios": args.max_steps,
+        "manoeuvre_threshold_deg": math.degrees(MANOEUVRE_THRESHOLD_RAD),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "command": "python -m smasv_mj.evaluate " + " ".join(sys.argv[1:]),
         "areas": res_areas,
@@ -487,10 +560,43 @@ def evaluate(args, log=print) -> dict:
         "multi_ship": res_multi,
     }
     results["wall_s"] = time.perf_counter() - t0
+    results["failed"] = [
+        name
+        for section in (res_areas, res_colregs, res_multi)
+        for name, r in section.items()
+        if r.get("error")
+    ]
     report = write_report(results, out)
     (out / "results.json").write_text(json.dumps(_jsonable(results), indent=1) + "\n")
     log(f"wrote {report}, {out / 'results.json'}" + ("" if fig_dir is None else f", {fig_dir}/"))
     return results
+
+
+def battery(args, log=print) -> dict:
+    """``--battery colregs``: run the battery, print its tables, write ``--json``."""
+    from smasv_mj.evaluation import policy_source
+    from smasv_mj.evaluation.battery import battery_episodes, report_markdown, run_battery
+
+    battery_episodes(args.per_type, args.seed)  # a bad --per-type fails before the policy loads
+    source = policy_source(args.policy, seed=args.seed)
+    _one_torch_thread()
+    log(f"COLREG battery: {args.per_type} episode(s) per type, seed {args.seed}, {source.label}")
+    res = run_battery(source, args.per_type, args.seed, log=log)
+    res["command"] = "python -m smasv_mj.evaluate " + " ".join(sys.argv[1:])
+    log("")
+    log(report_markdown(res))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(_jsonable(res), indent=1) + "\n")
+        log(f"wrote {args.json}")
+    return res
+
+
+def _one_torch_thread() -> None:
+    """One torch thread for a learned policy (module docstring); torch only if it is loaded."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 @command_line
@@ -503,27 +609,20 @@ def main(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
+        if args.battery:
+            battery(args)
+            return 0
         results = evaluate(args)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"evaluate: {exc}", file=sys.stderr)
-        return 2
-    failed = failed_tasks(results)
-    if failed:
-        print(f"evaluate: {len(failed)} task(s) failed: {', '.join(failed)}", file=sys.stderr)
+    except ValueError as exc:  # a bad option (the project's InputError is a ValueError too)
+        return report(exc, "evaluate")
+    if results["failed"]:
+        print(
+            f"evaluate: {len(results['failed'])} task(s) failed: {', '.join(results['failed'])} "
+            "(errors in the report)",
+            file=sys.stderr,
+        )
         return 1
     return 0
-
-
-def failed_tasks(results) -> list[str]:
-    """Names of the tasks whose section recorded an error (the exit status is 1 if any)."""
-    if not isinstance(results, dict):
-        return []
-    return [
-        name
-        for section in ("areas", "colregs", "multi_ship")
-        for name, res in (results.get(section) or {}).items()
-        if isinstance(res, dict) and res.get("error")
-    ]
 
 
 if __name__ == "__main__":

@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 import smasv_mj
-from smasv_mj.evaluate import COLREG_SCENARIOS, MULTI_SHIP_SCENARIOS, analyse_encounter, sea_areas
+from smasv_mj.evaluate import COLREG_SCENARIOS, MULTI_SHIP_SCENARIOS, sea_areas
 from smasv_mj.evaluation import AutopilotPolicy, RandomPolicy, policy_source, run_episode
+from smasv_mj.evaluation.counterfactual import first_manoeuvre, stand_on_hold
+from smasv_mj.evaluation.encounters import encounter_with
 
 
 def test_evaluate_quick_writes_every_section_of_the_report_json_and_figures(tmp_path):
@@ -42,8 +44,10 @@ def test_evaluate_quick_writes_every_section_of_the_report_json_and_figures(tmp_
     for name in COLREG_SCENARIOS:
         assert f"| {name} |" in report and name in data["colregs"]
         r = data["colregs"][name]
-        if not r["error"]:
-            assert r["targets"] and all("compliance" in t for t in r["targets"])
+        assert not r["error"], r["error"]
+        assert r["targets"] and all("compliance" in t for t in r["targets"])
+        # The autopilot ignores other ships: its heading never parts from the no-target run.
+        assert r["first_manoeuvre"]["side"] == "none"
     for name in MULTI_SHIP_SCENARIOS:
         assert f"| {name} |" in report and name in data["multi_ship"]
         r = data["multi_ship"][name]
@@ -93,38 +97,104 @@ def test_missing_policy_file_is_a_clear_error():
 
 
 class _Rec:
-    """The parts of an EpisodeRecord that analyse_encounter reads."""
+    """The parts of an EpisodeRecord that the encounter and counterfactual readings use."""
 
-    def __init__(self, t, own, tgt):
+    def __init__(self, t, own, tgt=None):
         self.t_s = t
-        self.ships = {"own": own, "ts01": tgt}
+        self.ships = {"own": own} if tgt is None else {"own": own, "ts01": tgt}
+        self.target_labels = {}
 
     def sailing_or_last(self, name):
         return np.ones(len(self.t_s), bool)
 
 
-def test_encounter_analysis_sees_a_head_on_and_the_starboard_turn():
-    # Own ship heading north at 6 m/s; target 6 nm ahead heading south. After 10 min own ship
-    # turns 40 deg to starboard (heading ramps up over 2 min) and passes port to port.
-    dt = 10.0
-    t = np.arange(0.0, 1800.0, dt)
-    v = 6.0
-    psi = np.clip((t - 600.0) / 120.0, 0.0, 1.0) * np.radians(40.0)
-    own = np.zeros((len(t), 4))
-    own[:, 2], own[:, 3] = psi, v
+def _sail(t, psi, v=6.0):
+    """(n, 4) north, east, heading, speed of a ship sailing headings ``psi`` from (0, 0)."""
+    dt = t[1] - t[0]
+    s = np.zeros((len(t), 4))
+    s[:, 2], s[:, 3] = psi, v
     for k in range(1, len(t)):
-        own[k, 0] = own[k - 1, 0] + v * np.cos(psi[k - 1]) * dt
-        own[k, 1] = own[k - 1, 1] + v * np.sin(psi[k - 1]) * dt
+        s[k, 0] = s[k - 1, 0] + v * np.cos(psi[k - 1]) * dt
+        s[k, 1] = s[k - 1, 1] + v * np.sin(psi[k - 1]) * dt
+    return s
+
+
+def _head_on(turn_deg: float):
+    # Own ship north at 6 m/s; the target 6 nm ahead heading south. After 10 min own ship
+    # turns ``turn_deg`` (starboard positive; ramped over 2 min) and passes. The no-target twin
+    # holds course throughout.
+    t = np.arange(0.0, 1800.0, 10.0)
+    psi = np.clip((t - 600.0) / 120.0, 0.0, 1.0) * np.radians(turn_deg)
+    own = _sail(t, psi)
     tgt = np.zeros((len(t), 4))
-    tgt[:, 0] = 6 * 1852.0 - v * t
-    tgt[:, 2], tgt[:, 3] = np.pi, v
-    a = analyse_encounter(_Rec(t, own, tgt), "ts01")
-    assert a["encounter_detected"] == "head_on"
-    assert a["action_side"] == "starboard"
-    assert a["action_deg"] == pytest.approx(40.0, abs=0.5)
-    assert a["action_at_s"] == pytest.approx(610.0, abs=dt)
-    assert a["min_distance_m"] > 1000.0
-    assert 0.0 <= a["compliance"] <= 1.0
+    tgt[:, 0] = 6 * 1852.0 - 6.0 * t
+    tgt[:, 2], tgt[:, 3] = np.pi, 6.0
+    return _Rec(t, own, tgt), _Rec(t, _sail(t, np.zeros_like(t)))
+
+
+def test_encounter_reading_sees_the_head_on_its_cpa_and_the_starboard_turn():
+    rec, free = _head_on(40.0)
+    e = encounter_with(rec, "ts01")
+    assert e.detected == "head_on" and e.encounter == "head_on" and e.role == "give_way"
+    rng = np.hypot(*(rec.ships["ts01"][:, :2] - rec.ships["own"][:, :2]).T)
+    assert e.cpa_m == pytest.approx(rng.min()) and e.cpa_m > 1000.0
+    assert 0.0 <= e.compliance <= 1.0
+    fm = first_manoeuvre(rec, free)
+    # 5 deg of the 40 deg ramp (3 deg/10 s) is passed at 610 s; the target is then 6 nm less
+    # the closing of 610 s at 12 m/s away.
+    assert fm.side == "starboard" and fm.t_s == pytest.approx(620.0, abs=10.0)
+    assert fm.range_m["ts01"] == pytest.approx(6 * 1852.0 - 12.0 * fm.t_s, rel=0.02)
+    assert np.degrees(fm.max_starboard_rad) == pytest.approx(40.0, abs=0.5)
+    port = first_manoeuvre(*_head_on(-20.0))
+    assert port.side == "port" and np.degrees(port.max_port_rad) == pytest.approx(20.0, abs=0.5)
+    # A swing the twin makes too (the policy's own wandering) is no manoeuvre.
+    assert first_manoeuvre(rec, rec).side == "none"
+    small = first_manoeuvre(*_head_on(4.0))
+    assert small.side == "none" and small.t_s is None
+
+
+def test_stand_on_hold_measures_the_deviation_before_action_is_permitted():
+    # A target crossing from port, on a collision course at 6 m/s; own ship turns 40 deg to
+    # starboard from 10 min (too early: action is permitted only inside 1 nm or TCPA 4 min).
+    t = np.arange(0.0, 1800.0, 10.0)
+    hit = 6.0 * 1200.0  # own ship would be here at 20 min
+    tgt = np.zeros((len(t), 4))
+    tgt[:, 0], tgt[:, 1] = hit, -6.0 * 1200.0 + 6.0 * t
+    tgt[:, 2], tgt[:, 3] = np.pi / 2, 6.0
+    free = _Rec(t, _sail(t, np.zeros_like(t)))
+    early = _Rec(t, _sail(t, np.clip((t - 600.0) / 120.0, 0, 1) * np.radians(40.0)), tgt)
+    late = _Rec(t, _sail(t, np.clip((t - 1100.0) / 60.0, 0, 1) * np.radians(40.0)), tgt)
+    assert encounter_with(early, "ts01").encounter == "crossing_stand_on"
+    so = stand_on_hold(early, free, "ts01")
+    assert not so.held and np.degrees(so.max_deviation_rad) > 30.0
+    so_late = stand_on_hold(late, free, "ts01")
+    assert so_late.held and so_late.t_critical_s < 1100.0
+    assert np.degrees(so_late.max_deviation_rad) < 1.0
+
+
+def test_one_rollout_gives_the_same_episode_through_dm_control_and_gymnasium():
+    from smasv_mj.tasks.gym import make
+
+    dm = smasv_mj.load("env_train", seed=123)
+    gym_env = make("env_train", seed=123)
+    a = run_episode(dm, AutopilotPolicy(dm), seed=7, max_steps=40)
+    b = run_episode(gym_env, AutopilotPolicy(gym_env.dm_env), seed=7, max_steps=40)
+    np.testing.assert_array_equal(a.ships["own"], b.ships["own"])
+    np.testing.assert_array_equal(a.unknown_obstacles, b.unknown_obstacles)
+    np.testing.assert_allclose(a.reward, b.reward)
+    assert a.safe_distance_m == pytest.approx(926.0) and len(a.cylinders) >= 9
+    # Another seed is another episode (a new random route).
+    c = run_episode(dm, AutopilotPolicy(dm), seed=8, max_steps=40)
+    assert not np.allclose(c.route_xy[0], a.route_xy[0])
+
+
+def test_one_rollout_runs_a_plain_gymnasium_environment():
+    import gymnasium
+
+    env = gymnasium.make("Pendulum-v1")
+    rec = run_episode(env, lambda obs: np.array([0.5]), seed=0, policy_label="const")
+    assert rec.steps == 200 and rec.ended_by == "time_limit" and not rec.ships
+    assert rec.episode_return < 0.0 and rec.summary()["steps"] == 200
 
 
 def test_policy_driven_targets_get_their_own_observation_in_the_policys_layout():

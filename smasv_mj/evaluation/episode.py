@@ -1,9 +1,13 @@
-"""Run one episode of a task with a policy and record what the plots and reports need.
+"""The one rollout: run an episode with a policy and record what every report needs.
 
-The record is taken once per control step (index 0 is the state after ``env.reset()``):
-every ship's state (north, east, heading, speed) and whether it is still sailing, the own
-ship's rudder angle and command, the action, the reward and its terms, and the nearest lidar
-return. Distances are computed afterwards from the track, vectorised:
+:func:`run_episode` is the project's only episode loop: ``smasv_mj.evaluate``, ``render``,
+training's evaluations and the export's held-out evaluation all run episodes through it. It
+returns an :class:`EpisodeRecord`, taken once per control step (index 0 is the state after
+the reset): every ship's state (north, east, heading, speed) and whether it is still sailing,
+the own ship's rudder angle and command, the action, the reward and its terms, and the
+nearest lidar return; the episode's cylinders, safe distance, outcome and how it ended; and
+per target ship the realised CPA and the encounter (:mod:`smasv_mj.evaluation.encounters`).
+Distances are computed afterwards from the track, vectorised:
 
 * ``d_cylinder_m``: hull centre to the edge of the nearest cylinder (charted hazards, the
   scenario's obstacles and this episode's unknown obstacles), exact;
@@ -12,7 +16,8 @@ return. Distances are computed afterwards from the track, vectorised:
   walled chart (Env-Train) the walls count as land;
 * ``d_ship_m``: centre to centre to the nearest other ship still sailing.
 
-Ships are 116 m long and 18 m wide, so a centre distance under about 60 m to an edge is a hit.
+A centre distance under about half the hull length to an edge is a hit (the hull is
+``smasv_mj.tasks.navigation.SHIP_LENGTH_M`` long).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-OWN = "own"
+from smasv_mj.tasks.world import OWN_SHIP as OWN
 
 
 @dataclass
@@ -56,6 +61,46 @@ class EpisodeRecord:
     d_ship_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     chart: object | None = field(default=None, repr=False)
     wall_s: float = 0.0
+    safe_distance_m: float = math.nan  # the task's S1
+    target_labels: dict[str, str] = field(default_factory=dict)  # scenario labels
+    encounters: list = field(default_factory=list)  # [TargetEncounter], one per target ship
+
+    @property
+    def success(self) -> bool:
+        """The own ship reached its goal (the gymnasium adapter's ``info["success"]``)."""
+        return self.outcome == "arrived"
+
+    @property
+    def collision(self) -> bool:
+        """Collision, grounding or leaving the chart (``info["collision"]``)."""
+        return self.outcome in ("collision", "grounding", "left_chart")
+
+    @property
+    def episode_return(self) -> float:
+        """Sum of the rewards of the steps taken."""
+        return float(self.reward[1:].sum())
+
+    @property
+    def closest_cylinder_m(self) -> float:
+        """Closest approach of the hull centre to a cylinder's edge after any step, m (inf
+        without cylinders)."""
+        d = self.d_cylinder_m[1:]
+        return float(d.min()) if d.size else math.inf
+
+    @property
+    def command_change(self) -> float:
+        """Mean ``|a_t - a_(t-1)| / 2`` between decisions: the fraction of the action range
+        the command moves per decision (a dithering policy scores high)."""
+        a = self.action[1:]
+        n = len(a)
+        return float(np.abs(np.diff(a)).sum() / 2.0 / max(n - 1, 1)) if n else 0.0
+
+    def encounter(self, target: str):
+        """The :class:`~smasv_mj.evaluation.encounters.TargetEncounter` with ``target``."""
+        for e in self.encounters:
+            if e.target == target:
+                return e
+        raise KeyError(target)
 
     @property
     def steps(self) -> int:
@@ -90,7 +135,18 @@ class EpisodeRecord:
         return float(np.sum(np.linalg.norm(np.diff(self.route_xy, axis=0), axis=1)))
 
     def summary(self) -> dict:
-        """Plain numbers for JSON and tables (SI units, plus nm where people read them)."""
+        """Plain numbers for JSON and tables (SI units)."""
+        if OWN not in self.ships:
+            return {
+                "task": self.task,
+                "seed": self.seed,
+                "policy": self.policy,
+                "outcome": self.outcome,
+                "ended_by": self.ended_by,
+                "steps": self.steps,
+                "return": self.episode_return,
+                "wall_s": self.wall_s,
+            }
         sailed = self.sailed_length_m()
         route = self.route_length_m
         return {
@@ -110,9 +166,11 @@ class EpisodeRecord:
             "min_d_land_m": _finite_min(self.d_land_m),
             "min_d_ship_m": _finite_min(self.d_ship_m),
             "min_lidar_m": _finite_min(self.lidar_min_m),
-            "return": float(self.reward[1:].sum()),
+            "return": self.episode_return,
+            "command_change": self.command_change,
             "unknown_obstacles": int(len(self.unknown_obstacles)),
             "outcomes": dict(self.outcomes),
+            "cpa_m": {e.target: e.cpa_m for e in self.encounters},
             "wall_s": self.wall_s,
         }
 
@@ -190,104 +248,197 @@ def drive_targets_with(env, source, only_policy_targets: bool = True) -> list[st
     return taken
 
 
+def _unwrap(env):
+    """(dm_control env or None, gymnasium env or None) behind ``env``."""
+    if hasattr(env, "physics") and hasattr(env, "task") and hasattr(env, "control_timestep"):
+        return env, None
+    inner = getattr(getattr(env, "unwrapped", None), "dm_env", None)
+    return inner, env
+
+
 def run_episode(
     env,
     controller,
     *,
-    task: str = "",
     seed: int | None = None,
+    task: str = "",
     policy_label: str = "",
     max_steps: int | None = None,
     on_step: Callable[[int, object], None] | None = None,
 ) -> EpisodeRecord:
-    """Run one episode of ``env`` (a ``smasv_mj.load`` environment) with ``controller``.
+    """The one rollout: run one episode of ``env`` with ``controller`` and record it.
 
     Args:
-        controller: ``controller(observation) -> action``; its ``reset()``, if any, is
-            called after ``env.reset()``.
+        env: a ``smasv_mj.load`` dm_control environment, a gymnasium environment of one of
+            our tasks (``smasv_mj.tasks.gym.make``, ``smasv_mj.agents.make_env``), or any
+            other gymnasium environment (then only the action, reward, steps and end are
+            recorded: no ships, no chart).
+        controller: ``controller(observation) -> action``: the dm_env OrderedDict for a
+            dm_control env, the flat float32 vector for a gymnasium env (a
+            ``smasv_mj.agents.load_policy`` policy takes either; ``agent.act`` takes the
+            flat one). Its ``reset()``, if any, is called after the environment's reset.
+        seed: the episode's seed: the task's random state is reseeded with it before the
+            reset (``np.random.RandomState(seed)``, what ``gym_env.reset(seed=seed)`` does),
+            so the same seed gives the same episode through either API. ``None``: the
+            episode continues the task's random stream.
+        task, policy_label: labels for the record (default: the world's name, the
+            controller's ``name``).
         max_steps: stop after this many control steps (``ended_by = "max_steps"``).
-        on_step: ``on_step(k, env)`` after the reset (k = 0) and after every step k (the
-            video recorder renders here).
+        on_step: ``on_step(k, env)`` after the reset (k = 0) and after every step k, with the
+            dm_control environment where there is one (the video recorder renders here).
     """
     import time
 
-    from smasv_mj.tasks import TERM_NAMES
-
+    dm, gym_env = _unwrap(env)
     t0 = time.perf_counter()
-    ts = env.reset()
+    if gym_env is not None:
+        obs, _ = gym_env.reset(seed=seed)
+    else:
+        if seed is not None:
+            # dm_control tasks draw everything random from this RandomState (as the gymnasium
+            # adapter's reset(seed=...) does).
+            dm.task._random = np.random.RandomState(seed)
+        obs = dm.reset().observation
     if hasattr(controller, "reset"):
         controller.reset()
-    ph, tk = env.physics, env.task
-    names = list(ph.ship_names())
-    rows_ship = {n: [] for n in names}
-    rows_sail = {n: [] for n in names}
-    t, rud, cmd, act, rew, lid = [], [], [], [], [], []
-    terms = {k: [] for k in TERM_NAMES}
-
-    def record(action, reward):
-        t.append(ph.time())
-        outcomes = tk.outcomes
-        for n in names:
-            s = ph.ship_state(n)
-            rows_ship[n].append((s.north, s.east, s.heading, s.speed))
-            rows_sail[n].append(outcomes.get(n, "sailing") == "sailing")
-        rud.append(ph.rudder_angle(OWN))
-        cmd.append(ph.rudder_command(OWN))
-        act.append(action)
-        rew.append(reward)
-        rt = tk.reward_terms
-        for k in TERM_NAMES:
-            terms[k].append(rt.get(k, 0.0))
-        lid.append(float(ph.lidar_ranges(OWN).min()))
-
-    record(0.0, 0.0)
+    rows = _Rows(dm)
+    rows.record(0.0, 0.0)
     if on_step is not None:
-        on_step(0, env)
+        on_step(0, dm if dm is not None else env)
     k = 0
-    ended_by = "terminal"
-    while not ts.last():
+    ended_by = None
+    info: dict = {}
+    while ended_by is None:
         if max_steps is not None and k >= max_steps:
             ended_by = "max_steps"
             break
-        a = np.asarray(controller(ts.observation), float).reshape(-1)
-        ts = env.step(a)
+        a = np.asarray(controller(obs), float).reshape(-1)
+        if gym_env is not None:
+            obs, r, terminated, truncated, info = gym_env.step(a)
+            last = terminated or truncated
+        else:
+            ts = dm.step(a)
+            obs, r, last = ts.observation, ts.reward, ts.last()
+            terminated = last and ts.discount == 0.0
         k += 1
-        record(float(a[0]), float(ts.reward or 0.0))
+        rows.record(float(a[0]), float(r or 0.0))
         if on_step is not None:
-            on_step(k, env)
-    if ts.last() and tk.outcome == "sailing":
-        ended_by = "time_limit"
-
-    world = tk.world
-    chart = world.chart
-    unknown = tk.unknown_obstacles
-    rec = EpisodeRecord(
-        task=task or world.name,
+            on_step(k, dm if dm is not None else env)
+        if last:
+            ended_by = "terminal" if terminated else "time_limit"
+    rec = rows.finish(
+        task=task,
         seed=seed,
         policy=policy_label or getattr(controller, "name", type(controller).__name__),
-        dt_s=float(env.control_timestep()),
-        t_s=np.asarray(t),
-        ships={n: np.asarray(v, float) for n, v in rows_ship.items()},
-        sailing={n: np.asarray(v, bool) for n, v in rows_sail.items()},
-        rudder_rad=np.asarray(rud),
-        rudder_command_rad=np.asarray(cmd),
-        action=np.asarray(act),
-        reward=np.asarray(rew),
-        terms={k: np.asarray(v) for k, v in terms.items()},
-        lidar_min_m=np.asarray(lid),
-        route_xy=np.asarray(world.own.waypoints, float).copy(),
-        routes_xy={p.name: np.asarray(p.waypoints, float).copy() for p in world.ships},
-        unknown_obstacles=np.asarray(unknown, float).reshape(-1, 3),
-        cylinders=tk.cylinders,
-        outcome=tk.outcome,
-        outcomes=dict(tk.outcomes),
         ended_by=ended_by,
-        time_limit_s=float(tk.time_limit_s),
-        chart=chart,
+        info=info,
     )
-    _distances(rec)
     rec.wall_s = time.perf_counter() - t0
     return rec
+
+
+class _Rows:
+    """What :func:`run_episode` records each control step, then the record it makes."""
+
+    def __init__(self, dm):
+        self.dm = dm
+        self.t, self.rud, self.cmd, self.act, self.rew, self.lid = [], [], [], [], [], []
+        if dm is None:
+            self.names, self.terms = [], {}
+        else:
+            from smasv_mj.tasks import TERM_NAMES
+
+            self.names = list(dm.physics.ship_names())
+            self.terms = {k: [] for k in TERM_NAMES}
+        self.ship = {n: [] for n in self.names}
+        self.sail = {n: [] for n in self.names}
+
+    def record(self, action: float, reward: float) -> None:
+        self.act.append(action)
+        self.rew.append(reward)
+        if self.dm is None:
+            self.t.append(float(len(self.t)))
+            return
+        ph, tk = self.dm.physics, self.dm.task
+        self.t.append(ph.time())
+        outcomes = tk.outcomes
+        for n in self.names:
+            s = ph.ship_state(n)
+            self.ship[n].append((s.north, s.east, s.heading, s.speed))
+            self.sail[n].append(outcomes.get(n, "sailing") == "sailing")
+        self.rud.append(ph.rudder_angle(OWN))
+        self.cmd.append(ph.rudder_command(OWN))
+        rt = tk.reward_terms
+        for k in self.terms:
+            self.terms[k].append(rt.get(k, 0.0))
+        self.lid.append(float(ph.lidar_ranges(OWN).min()))
+
+    def finish(self, *, task, seed, policy, ended_by, info) -> EpisodeRecord:
+        n = len(self.t)
+        arr = np.asarray
+        common = dict(
+            seed=seed,
+            policy=policy,
+            t_s=arr(self.t, float),
+            action=arr(self.act, float),
+            reward=arr(self.rew, float),
+            ended_by=ended_by,
+        )
+        if self.dm is None:
+            outcome = str(info.get("outcome", "terminated" if ended_by == "terminal" else ""))
+            return EpisodeRecord(
+                task=task or "gym",
+                dt_s=1.0,
+                ships={},
+                sailing={},
+                rudder_rad=np.zeros(n),
+                rudder_command_rad=np.zeros(n),
+                terms={},
+                lidar_min_m=np.full(n, np.inf),
+                route_xy=np.zeros((0, 2)),
+                routes_xy={},
+                unknown_obstacles=np.zeros((0, 3)),
+                cylinders=np.zeros((0, 3)),
+                outcome=outcome,
+                outcomes={},
+                time_limit_s=math.inf,
+                **common,
+            )
+        tk = self.dm.task
+        world = tk.world
+        scenario = world.scenario
+        labels = {}
+        if scenario is not None:
+            labels = {t.name: getattr(t.label, "value", "") or "" for t in scenario.targets}
+        if ended_by == "time_limit" and tk.outcome != "sailing":
+            ended_by = "terminal"
+        common["ended_by"] = ended_by
+        rec = EpisodeRecord(
+            task=task or world.name,
+            dt_s=float(self.dm.control_timestep()),
+            ships={k: arr(v, float) for k, v in self.ship.items()},
+            sailing={k: arr(v, bool) for k, v in self.sail.items()},
+            rudder_rad=arr(self.rud, float),
+            rudder_command_rad=arr(self.cmd, float),
+            terms={k: arr(v, float) for k, v in self.terms.items()},
+            lidar_min_m=arr(self.lid, float),
+            route_xy=np.asarray(world.own.waypoints, float).copy(),
+            routes_xy={p.name: np.asarray(p.waypoints, float).copy() for p in world.ships},
+            unknown_obstacles=np.asarray(tk.unknown_obstacles, float).reshape(-1, 3),
+            cylinders=tk.cylinders,
+            outcome=tk.outcome,
+            outcomes=dict(tk.outcomes),
+            time_limit_s=float(tk.time_limit_s),
+            chart=world.chart,
+            safe_distance_m=float(tk.config.reward.safe_distance_m),
+            target_labels=labels,
+            **common,
+        )
+        _distances(rec)
+        from smasv_mj.evaluation.encounters import target_encounters
+
+        rec.encounters = target_encounters(rec)
+        return rec
 
 
 _LAND_DT: dict[int, np.ndarray] = {}

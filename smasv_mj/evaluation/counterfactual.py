@@ -1,0 +1,189 @@
+"""The first avoidance manoeuvre, read against the same episode with no target ship.
+
+A policy's heading wanders for reasons of its own (its first minute's swing onto the route,
+unknown obstacles, the route's turns), so a heading change since risk appeared is not an
+avoidance manoeuvre. The counterfactual reading: run the same episode (same seed, so the same
+route and unknown obstacles, same policy) in a world with the target ships left out, and
+compare the own ship's headings at equal times:
+
+    dev(t) = wrap(psi_with_targets(t) - psi_without(t))          (starboard positive)
+
+* **first manoeuvre**: the first sample with ``|dev| > MANOEUVRE_THRESHOLD_RAD`` (5 deg, well
+  above the two runs' numerical agreement, far below Rule 8(b)'s "readily apparent" 30 deg);
+  its *side* is the sign of ``dev`` there (starboard > 0), with its time and the range to
+  every target then. None if the two headings never part by more than the threshold.
+* **stand-on hold** (Rule 17(a)(i): the stand-on vessel keeps her course and speed until the
+  give-way vessel plainly fails to act): for a target the own ship stands on for, the largest
+  ``|dev|`` and speed difference before the give-way vessel's CPA becomes critical: the first
+  sample after risk appears where range <= ``r_stand_on_act_m`` (1 nm) or TCPA <=
+  ``t_stand_on_act_s`` (4 min), the same moment :func:`smasv_mj.colregs.score_encounter`
+  permits action from. *Held* means ``|dev|`` stayed within the manoeuvre threshold.
+
+The twin world comes from the scenario file without its ``[[targets]]``
+(:func:`~smasv_mj.evaluation.scenario_files.without_targets`): target placements are resolved
+against the own ship, so its start, route and time limit are the same, and the task draws the
+same unknown obstacles from the same seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from smasv_mj.tasks.world import OWN_SHIP
+from smasv_mj.units import deg_to_rad
+
+MANOEUVRE_THRESHOLD_RAD = deg_to_rad(5.0)
+"""|heading with targets - heading without| that counts as a manoeuvre: 5 deg."""
+
+
+def heading_deviation(rec, free) -> tuple[np.ndarray, np.ndarray]:
+    """(t_s, dev_rad) over the samples both records have: the own ship's heading with the
+    targets minus without (wrapped to [-pi, pi), starboard positive)."""
+    n = min(len(rec.t_s), len(free.t_s))
+    if n and not np.allclose(rec.t_s[:n], free.t_s[:n]):
+        raise ValueError("the two records are not sampled at the same times")
+    psi = rec.ships[OWN_SHIP][:n, 2]
+    psi0 = free.ships[OWN_SHIP][:n, 2]
+    dev = (psi - psi0 + math.pi) % (2.0 * math.pi) - math.pi
+    return rec.t_s[:n], dev
+
+
+@dataclass(frozen=True)
+class FirstManoeuvre:
+    """The first time the own ship's heading parts from its no-target twin's."""
+
+    t_s: float | None
+    side: str  # "starboard", "port" or "none"
+    threshold_rad: float
+    range_m: dict[str, float] = field(default_factory=dict)  # to each target in the scene
+    max_starboard_rad: float = 0.0  # largest dev over the episode
+    max_port_rad: float = 0.0  # largest -dev over the episode
+
+    def as_dict(self) -> dict:
+        return {
+            "t_s": self.t_s,
+            "side": self.side,
+            "threshold_deg": math.degrees(self.threshold_rad),
+            "range_m": dict(self.range_m),
+            "max_starboard_deg": math.degrees(self.max_starboard_rad),
+            "max_port_deg": math.degrees(self.max_port_rad),
+        }
+
+
+def first_manoeuvre(rec, free, threshold_rad: float = MANOEUVRE_THRESHOLD_RAD) -> FirstManoeuvre:
+    """The first manoeuvre of ``rec`` against its no-target twin ``free`` (module docstring)."""
+    t, dev = heading_deviation(rec, free)
+    big = np.flatnonzero(np.abs(dev) > threshold_rad)
+    stbd = float(max(dev.max(), 0.0)) if dev.size else 0.0
+    port = float(max(-dev.min(), 0.0)) if dev.size else 0.0
+    if big.size == 0:
+        return FirstManoeuvre(None, "none", threshold_rad, {}, stbd, port)
+    k = int(big[0])
+    own = rec.ships[OWN_SHIP][k]
+    ranges = {}
+    for name in rec.ships:
+        if name == OWN_SHIP or not rec.sailing_or_last(name)[k]:
+            continue
+        s = rec.ships[name][k]
+        ranges[name] = float(math.hypot(s[0] - own[0], s[1] - own[1]))
+    side = "starboard" if dev[k] > 0 else "port"
+    return FirstManoeuvre(float(t[k]), side, threshold_rad, ranges, stbd, port)
+
+
+@dataclass(frozen=True)
+class StandOnHold:
+    """How the own ship stood on for one target before the give-way vessel plainly failed."""
+
+    target: str
+    t_critical_s: float | None  # when action became permitted (None: never before CPA)
+    max_deviation_rad: float  # largest |dev| before then
+    max_speed_change: float  # largest |u / u_twin - 1| before then
+    held: bool  # max_deviation_rad <= the manoeuvre threshold
+
+    def as_dict(self) -> dict:
+        return {
+            "target": self.target,
+            "t_critical_s": self.t_critical_s,
+            "max_deviation_deg": math.degrees(self.max_deviation_rad),
+            "max_speed_change": self.max_speed_change,
+            "held": self.held,
+        }
+
+
+def stand_on_hold(
+    rec, free, target: str, params=None, threshold_rad: float = MANOEUVRE_THRESHOLD_RAD
+) -> StandOnHold:
+    """The stand-on reading of ``target`` in ``rec`` against ``free`` (module docstring)."""
+    from smasv_mj.colregs import ComplianceParams, ShipState, collision_risk, cpa
+
+    p = params or ComplianceParams()
+    t, dev = heading_deviation(rec, free)
+    n = len(t)
+    mask = rec.sailing_or_last(target)[:n]
+    own, tgt = rec.ships[OWN_SHIP][:n], rec.ships[target][:n]
+    k_crit = None
+    risk_seen = False
+    for k in np.flatnonzero(mask):
+        o, g = ShipState(*own[k]), ShipState(*tgt[k])
+        rng = math.hypot(g.north - o.north, g.east - o.east)
+        risk_seen = risk_seen or collision_risk(
+            o, g, safe_distance_m=p.safe_distance_m, horizon_s=p.horizon_s
+        )
+        if not risk_seen:
+            continue
+        _, tcpa = cpa(o, g)
+        if rng <= p.r_stand_on_act_m or tcpa <= p.t_stand_on_act_s:
+            k_crit = int(k)
+            break
+    end = n if k_crit is None else k_crit
+    before = slice(0, end)
+    max_dev = float(np.abs(dev[before]).max()) if end > 0 else 0.0
+    u = rec.ships[OWN_SHIP][:n, 3]
+    u0 = np.maximum(free.ships[OWN_SHIP][:n, 3], 1e-9)
+    max_du = float(np.abs(u[before] / u0[before] - 1.0).max()) if end > 0 else 0.0
+    return StandOnHold(
+        target,
+        None if k_crit is None else float(t[k_crit]),
+        max_dev,
+        max_du,
+        max_dev <= threshold_rad,
+    )
+
+
+def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
+    """Every COLREG reading of ``rec`` against its no-target twin ``free``: the first
+    manoeuvre, and per target its encounter, CPA and compliance
+    (:class:`~smasv_mj.evaluation.encounters.TargetEncounter`), the range to it at the first
+    manoeuvre and, where the own ship stands on, :func:`stand_on_hold`. Plain dicts."""
+    fm = first_manoeuvre(rec, free)
+    rows = []
+    for enc in rec.encounters:
+        a = enc.as_dict()
+        a["range_at_first_manoeuvre_m"] = fm.range_m.get(enc.target)
+        if enc.role == "stand_on":
+            a["stand_on"] = stand_on_hold(rec, free, enc.target).as_dict()
+        rows.append(a)
+    return fm.as_dict(), rows
+
+
+def twin_environment(task: str, seed: int | None = None, folder=None, **task_kwargs):
+    """The no-target twin of scenario task ``task`` (a shipped name or a path), loaded with
+    ``seed`` and the same task options; its scenario file is written to ``folder`` (default:
+    a temporary folder)."""
+    import tempfile
+    from pathlib import Path
+
+    import smasv_mj
+    from smasv_mj.evaluation.scenario_files import (
+        read_scenario_table,
+        without_targets,
+        write_scenario,
+    )
+
+    data = without_targets(read_scenario_table(task))
+    folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="smasv_twin_"))
+    path = write_scenario(data, folder, f"{Path(task).stem}_no_targets")
+    return smasv_mj.load(str(path), seed=seed, **task_kwargs)

@@ -1,0 +1,197 @@
+"""The COLREG battery, the sea-area legs and episodes as scenario files
+(``smasv_mj.evaluation.battery``, ``.legs``, ``.scenario_files``)."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from smasv_mj.colregs import SAFE_DISTANCE_M, ShipState, encounter_geometry
+from smasv_mj.evaluation import policy_source
+from smasv_mj.evaluation.battery import (
+    EPISODE_TYPES,
+    GIVE_WAY_KINDS,
+    KINDS,
+    STAND_ON_KINDS,
+    battery_episodes,
+    report_markdown,
+    run_battery,
+)
+from smasv_mj.evaluation.scenario_files import to_toml, without_targets, write_scenario
+from smasv_mj.traffic import load_scenario
+from smasv_mj.units import nm_to_m
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+def test_battery_episodes_are_drawn_from_the_seed_and_load_as_scenarios(tmp_path):
+    eps = battery_episodes(2, seed=5)
+    assert [t for t, _ in eps] == [t for t in EPISODE_TYPES for _ in range(2)]
+    again = battery_episodes(2, seed=5)
+    assert [d for _, d in eps] == [d for _, d in again]  # the seed fixes the geometry
+    other = battery_episodes(2, seed=6)
+    assert [d["targets"] for _, d in eps] != [d["targets"] for _, d in other]
+    # A subset of types draws the same episodes as the full battery.
+    sub = battery_episodes(2, seed=5, types=("conflicting_duties",))
+    assert [d for _, d in sub] == [d for t, d in eps if t == "conflicting_duties"]
+    for episode_type, data in eps:
+        sc = load_scenario(write_scenario(data, tmp_path, data["name"]))
+        kinds = [t.label.value for t in sc.targets]
+        if episode_type in KINDS:
+            assert kinds == [episode_type]
+        elif episode_type == "two_ships":
+            assert len(set(kinds)) == 2
+        elif episode_type == "three_ships":
+            assert len(set(kinds)) == 3
+        else:
+            assert kinds[0] in GIVE_WAY_KINDS and kinds[1] in STAND_ON_KINDS
+        own = sc.own.initial
+        for t in sc.targets:
+            # Closing with risk of collision: the straight-line miss is under the safe distance.
+            g = t.initial
+            dn, de = g.north - own.north, g.east - own.east
+            vn = g.speed * math.cos(g.heading) - own.speed
+            ve = g.speed * math.sin(g.heading)
+            tcpa = -(dn * vn + de * ve) / (vn * vn + ve * ve)
+            lo, hi = (9.0, 15.0) if episode_type in KINDS else (7.0, 17.0)
+            assert lo * 60 - 1 <= tcpa <= hi * 60 + 1
+            assert math.hypot(dn + vn * tcpa, de + ve * tcpa) < SAFE_DISTANCE_M
+            # The classifier sees the kind the file says when the target comes into range.
+            for s in np.arange(0.0, tcpa, 10.0):
+                o, gg = own.advanced(s), g.advanced(s)
+                if math.hypot(gg.north - o.north, gg.east - o.east) <= nm_to_m(3.5):
+                    assert encounter_geometry(o, gg).value == t.label.value
+                    break
+
+
+def _dist(a: ShipState, b: ShipState) -> float:
+    return math.hypot(a.north - b.north, a.east - b.east)
+
+
+class _StarboardWhenClose:
+    """Turns hard to starboard while another ship is within 2 nm (read from the physics),
+    else steers like the autopilot: a policy whose first manoeuvre is to starboard."""
+
+    name = "starboard-when-close"
+
+    def __init__(self, env):
+        from smasv_mj.evaluation import AutopilotPolicy
+
+        self.auto = AutopilotPolicy(env)
+        self.env = env
+
+    def reset(self):
+        self.auto.reset()
+
+    def __call__(self, obs):
+        ph = self.env.physics
+        x, y = ph.position_xy("own")
+        near = [
+            math.hypot(*(np.asarray(ph.position_xy(n)) - (x, y)))
+            for n in ph.ship_names()
+            if n != "own"
+        ]
+        return np.array([1.0]) if min(near, default=np.inf) < nm_to_m(2.0) else self.auto(obs)
+
+
+class _Source:
+    label = "starboard-when-close"
+
+    def make(self, env, ship):
+        return _StarboardWhenClose(env)
+
+
+def test_battery_reads_no_manoeuvre_for_the_autopilot_and_starboard_for_a_starboard_turner():
+    types = ("head_on", "crossing_stand_on")
+    auto = run_battery(policy_source("autopilot"), 1, seed=3, log=lambda *_: None, types=types)
+    assert auto["twin_runs"] == 1  # one no-target run serves every battery episode
+    assert [e["type"] for e in auto["episodes"]] == list(types)
+    for ep in auto["episodes"]:
+        assert ep["first_manoeuvre"]["side"] == "none"
+        (t,) = ep["targets"]
+        assert t["encounter_detected"] == t["kind"] == ep["type"]
+        # Holding course, the CPA is the drawn miss distance (both ships keep their speed).
+        miss = abs(float(ep["scenario"]["description"].split("miss ")[1].split(" m")[0]))
+        assert t["cpa_m"] == pytest.approx(miss, abs=60.0)
+    (so,) = auto["episodes"][1]["targets"]
+    assert so["stand_on"]["held"]  # the autopilot never leaves its course
+    turner = run_battery(_Source(), 1, seed=3, log=lambda *_: None, types=types)
+    head_on = turner["episodes"][0]
+    assert head_on["first_manoeuvre"]["side"] == "starboard"
+    # It turns when the target comes within 2 nm; 5 deg off the twin's heading soon after.
+    assert nm_to_m(1.5) < head_on["targets"][0]["range_at_first_manoeuvre_m"] < nm_to_m(2.0)
+    assert turner["by_type"]["head_on"]["first_starboard_share"] == 1.0
+    md = report_markdown(turner)
+    assert "| head_on | 1 | 1 |" in md and "## Per encounter kind" in md
+
+
+def test_scenario_tables_round_trip_through_toml(tmp_path):
+    data = {
+        "name": "x",
+        "description": 'a "quoted" text',
+        "chart": "open_sea",
+        "time_limit_min": 30.0,
+        "bounds": {"north_min_nm": -3.0, "north_max_nm": 14.0, "east_min_nm": -8.0,
+                   "east_max_nm": 8.0},
+        "own": {"start": {"north_m": 0.0, "east_m": 0.0}, "goal": {"north_nm": 6.0, "east_m": 0.1}},
+        "targets": [
+            {"name": "ts01", "behaviour": "constant_course", "speed_kn": 12.0,
+             "position": {"north_m": 4000.123456789, "east_m": 0.0}, "course_deg": 180.0},
+        ],
+    }  # fmt: skip
+    assert tomllib.loads(to_toml(data)) == data
+    free = without_targets(data)
+    assert "targets" not in free and free["own"] == data["own"]
+    sc = load_scenario(write_scenario(data, tmp_path, "round_trip"))
+    assert sc.name == "round_trip" and sc.targets[0].initial.north == pytest.approx(4000.123456789)
+
+
+def test_legs_on_chesapeake_start_and_end_on_free_water_at_the_asked_distance():
+    from smasv_mj.chart import load
+    from smasv_mj.evaluation.legs import inflated_grid, leg_scenario, sample_leg
+
+    chart = load("chesapeake")
+    free = ~inflated_grid(chart)
+    lo, hi = nm_to_m(10.0), nm_to_m(30.0)
+    rng = np.random.default_rng(0)
+    legs = [sample_leg(chart, rng, (lo, hi)) for _ in range(5)]
+    for leg in legs:
+        for x, y in (leg.start_xy, leg.goal_xy):
+            row, col = chart.cell_of(x, y)
+            assert free[row, col]
+        assert lo - chart.cell_m <= leg.straight_m <= hi + chart.cell_m
+        assert leg.route_length_m >= leg.straight_m - 1.0
+    assert len({leg.start_xy for leg in legs}) == 5
+    again = sample_leg(chart, np.random.default_rng(0), (lo, hi))
+    assert again == legs[0]
+    sc = leg_scenario("chesapeake", legs[0], "leg")
+    assert sc["own"]["start"]["east_m"] == legs[0].start_xy[0]
+
+
+def test_evaluate_command_line_errors_and_failed_tasks_exit_non_zero(tmp_path):
+    def run(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "smasv_mj.evaluate", *args],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+
+    bad = run("--battery", "colregs", "--per-type", "0", "--policy", "autopilot")
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0
+    assert "--per-type must be >= 1" in bad.stderr
+    legs = run("--leg-nm", "30,10", "--policy", "autopilot", "--out", str(tmp_path / "a"))
+    assert legs.returncode == 2 and "--leg-nm" in legs.stderr
+    failed = run(
+        "--policy", "autopilot", "--areas", "balearic", "--episodes", "1", "--max-steps", "3",
+        "--colregs", "no_such_scenario", "--multi", "multi_ship_3", "--no-figures",
+        "--out", str(tmp_path / "b"),
+    )  # fmt: skip
+    assert failed.returncode == 1, failed.stderr[-2000:]
+    assert "no_such_scenario" in failed.stderr
+    assert "no_such_scenario" in (tmp_path / "b" / "report.md").read_text()
