@@ -13,6 +13,7 @@ BENCHMARKS = {
     "env": "control steps/s per task vs the raw MuJoCo loop",
     "sac": "SAC updates/s vs Stable-Baselines3, fraction of matmul peak",
     "render": "episode renderer frames/s at 640x480",
+    "collect": "learner updates/s with parallel experience collectors vs without",
     "solve": "wall time and episodes until 95 % validation success, default vs candidates",
 }
 
