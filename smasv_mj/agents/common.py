@@ -15,9 +15,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from smasv_mj.inputs import InputError
 
-class ConfigError(ValueError):
-    """A configuration file or value is invalid; the message names the key."""
+
+class ConfigError(InputError):
+    """A configuration file or value is invalid; the message names the key (an
+    :class:`~smasv_mj.inputs.InputError`, so a ``ValueError``)."""
 
 
 class NonFiniteError(RuntimeError):

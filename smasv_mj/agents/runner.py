@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from smasv_mj.agents.checkpoint import (
+    CheckpointError,
     load_checkpoint_file,
     remove_stale_temp_files,
     save_checked,
@@ -261,15 +262,25 @@ class Trainer:
                 f"checkpoint spaces (obs {ckpt['obs_dim']}, act {ckpt['act_dim']}) differ from "
                 f"the environment's (obs {self.obs_dim}, act {self.act_dim})"
             )
-        self.agent.load_state_dict(ckpt["agent"])
-        c = ckpt["counters"]
-        self.global_step = int(c["global_step"])
-        self.episodes = int(c["episodes"])
-        self.last_eval_step = int(c["last_eval_step"])
-        self.wall_s = float(c["wall_s"])
-        for k, v in ckpt["recent"].items():
-            self.recent[k].extend(v)
-        set_global_rng_state(_rng_from_safe(ckpt["rng"]))
+        try:
+            self.agent.load_state_dict(ckpt["agent"])
+            c = ckpt["counters"]
+            self.global_step = int(c["global_step"])
+            self.episodes = int(c["episodes"])
+            self.last_eval_step = int(c["last_eval_step"])
+            self.wall_s = float(c["wall_s"])
+            for k, v in ckpt["recent"].items():
+                self.recent[k].extend(v)
+            set_global_rng_state(_rng_from_safe(ckpt["rng"]))
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+            # The checksum matched, so the file is as written, but not by this version of the
+            # agent (or its writer recomputed the checksum): say so instead of a traceback.
+            detail = (str(exc).splitlines() or [""])[0][:200]
+            raise CheckpointError(
+                f"{self.run_dir / 'checkpoint.pt'}: cannot resume from it: the agent or RNG "
+                f"state does not fit {self.run.algo} with this configuration "
+                f"({type(exc).__name__}: {detail})"
+            ) from None
         self.agent.interrupt_episode()
         # Rows written after the checkpoint by a run that was killed hard are not in it.
         _truncate_csv(self.run_dir / "episodes.csv", "episode", self.episodes + 1)
