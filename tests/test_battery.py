@@ -195,3 +195,36 @@ def test_evaluate_command_line_errors_and_failed_tasks_exit_non_zero(tmp_path):
     assert failed.returncode == 1, failed.stderr[-2000:]
     assert "no_such_scenario" in failed.stderr
     assert "no_such_scenario" in (tmp_path / "b" / "report.md").read_text()
+
+
+def test_twin_of_a_random_traffic_task_keeps_the_route_and_obstacles_without_ships():
+    import smasv_mj
+    from smasv_mj.evaluation import AutopilotPolicy, run_episode
+    from smasv_mj.evaluation.counterfactual import twin_environment
+
+    env = smasv_mj.load("env_train_traffic", seed=0, traffic=(2, 2))
+    twin = twin_environment("env_train_traffic", seed=0, traffic=(2, 2))
+    rec = run_episode(env, AutopilotPolicy(env), seed=11, max_steps=5)
+    free = run_episode(twin, AutopilotPolicy(twin), seed=11, max_steps=5)
+    assert len([e for e in rec.encounters if e.samples]) == 2 and list(free.ships) == ["own"]
+    np.testing.assert_array_equal(rec.route_xy, free.route_xy)
+    np.testing.assert_array_equal(rec.unknown_obstacles, free.unknown_obstacles)
+
+
+def test_a_target_colliding_with_another_target_is_told_from_one_hitting_the_own_ship():
+    from smasv_mj.evaluation.battery import _traffic_contact
+
+    class Rec:
+        def __init__(self, outcomes, ends):
+            self.outcomes = outcomes
+            n = 10
+            self.ships = {k: np.zeros((n, 4)) for k in outcomes}
+            self.sailing = {k: np.arange(n) < ends.get(k, n) for k in outcomes}
+
+    both = Rec({"own": "collision", "ts01": "collision", "ts02": "sailing"}, {"own": 6, "ts01": 6})
+    assert not _traffic_contact(both)  # the own ship and ts01 hit each other
+    pair = Rec({"own": "sailing", "ts01": "collision", "ts02": "collision"}, {"ts01": 4, "ts02": 4})
+    assert _traffic_contact(pair)
+    later = Rec({"own": "collision", "ts01": "collision", "ts02": "collision"},
+                {"own": 8, "ts01": 3, "ts02": 3})  # fmt: skip
+    assert _traffic_contact(later)

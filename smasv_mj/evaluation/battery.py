@@ -278,20 +278,18 @@ def run_battery(
 
 
 def _traffic_contact(rec) -> bool:
-    """Whether two target ships touched each other (the battery's draws should prevent it)."""
-    names = [n for n in rec.ships if n != "own"]
-    for a in names:
-        if rec.outcomes.get(a) != "collision":
-            continue
-        k = int(np.flatnonzero(rec.sailing_or_last(a))[-1])
-        pa = rec.ships[a][k, :2]
-        d_own = float(np.hypot(*(pa - rec.ships["own"][k, :2])))
-        d_other = min(
-            (float(np.hypot(*(pa - rec.ships[b][k, :2]))) for b in names if b != a),
-            default=math.inf,
-        )
-        if d_other < d_own:
-            return True
+    """Whether a target ship collided at a step where the own ship did not: a contact between
+    target ships (``traffic_contacts = False`` should make it impossible)."""
+
+    def ended_at(name: str) -> int | None:
+        idx = np.flatnonzero(~rec.sailing[name])
+        return int(idx[0]) if idx.size else None
+
+    own_end = ended_at("own") if rec.outcomes.get("own") == "collision" else None
+    for name in rec.ships:
+        if name != "own" and rec.outcomes.get(name) == "collision":
+            if ended_at(name) != own_end:
+                return True
     return False
 
 

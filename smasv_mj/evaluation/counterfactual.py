@@ -19,10 +19,11 @@ compare the own ship's headings at equal times:
   ``t_stand_on_act_s`` (4 min), the same moment :func:`smasv_mj.colregs.score_encounter`
   permits action from. *Held* means ``|dev|`` stayed within the manoeuvre threshold.
 
-The twin world comes from the scenario file without its ``[[targets]]``
-(:func:`~smasv_mj.evaluation.scenario_files.without_targets`): target placements are resolved
-against the own ship, so its start, route and time limit are the same, and the task draws the
-same unknown obstacles from the same seed.
+The twin world (:func:`twin_environment`) of a scenario is its file without the
+``[[targets]]`` (:func:`~smasv_mj.evaluation.scenario_files.without_targets`): target
+placements are resolved against the own ship, so its start, route and time limit are the
+same, and the task draws the same unknown obstacles from the same seed. The twin of a task
+with random traffic is the same task with ``traffic = (0, 0)``.
 """
 
 from __future__ import annotations
@@ -170,9 +171,12 @@ def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
 
 
 def twin_environment(task: str, seed: int | None = None, folder=None, **task_kwargs):
-    """The no-target twin of scenario task ``task`` (a shipped name or a path), loaded with
-    ``seed`` and the same task options; its scenario file is written to ``folder`` (default:
-    a temporary folder)."""
+    """The no-target twin of ``task``, loaded with ``seed`` and the same task options.
+
+    A scenario (a shipped name or a ``.toml`` path): the same file without its targets,
+    written to ``folder`` (default: a temporary folder). Any other task (random traffic,
+    ``TaskConfig.traffic``): the same task with ``traffic = (0, 0)``; the task draws its
+    traffic after its route and unknown obstacles, so those stay the same for one seed."""
     import tempfile
     from pathlib import Path
 
@@ -182,7 +186,10 @@ def twin_environment(task: str, seed: int | None = None, folder=None, **task_kwa
         without_targets,
         write_scenario,
     )
+    from smasv_mj.traffic import list_scenarios
 
+    if not (task.endswith(".toml") or task in list_scenarios()):
+        return smasv_mj.load(task, seed=seed, **{**task_kwargs, "traffic": (0, 0)})
     data = without_targets(read_scenario_table(task))
     folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="smasv_twin_"))
     path = write_scenario(data, folder, f"{Path(task).stem}_no_targets")
