@@ -255,9 +255,8 @@ class ShipPhysics(engine.Physics):
         adr, cutoff = self._index[name][4], self._index[name][5]
         if adr < 0:
             raise ValueError(f"ship {name!r} was built without lidar")
-        out = self._sensordata[adr : adr + N_BEAMS].copy()
-        out[out < 0.0] = cutoff
-        return out
+        raw = self._sensordata[adr : adr + N_BEAMS]
+        return np.where(raw < 0.0, cutoff, raw)  # a new array: no-hit (-1) reads the cutoff
 
     def set_pose(
         self, name: str, x_m: float, y_m: float, heading_rad: float, speed_ms: float = 0.0
