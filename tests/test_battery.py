@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 
 import numpy as np
@@ -175,25 +174,21 @@ def test_legs_on_chesapeake_start_and_end_on_free_water_at_the_asked_distance():
     assert sc["own"]["start"]["east_m"] == legs[0].start_xy[0]
 
 
-def test_evaluate_command_line_errors_and_failed_tasks_exit_non_zero(tmp_path):
-    def run(*args):
-        return subprocess.run(
-            [sys.executable, "-m", "smasv_mj.evaluate", *args],
-            capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
+def test_evaluate_command_line_errors_and_failed_tasks_exit_non_zero(tmp_path, capsys):
+    from smasv_mj.evaluate import main
 
-    bad = run("--battery", "colregs", "--per-type", "0", "--policy", "autopilot")
-    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0
-    assert "--per-type must be >= 1" in bad.stderr
-    legs = run("--leg-nm", "30,10", "--policy", "autopilot", "--out", str(tmp_path / "a"))
-    assert legs.returncode == 2 and "--leg-nm" in legs.stderr
-    failed = run(
-        "--policy", "autopilot", "--areas", "balearic", "--episodes", "1", "--max-steps", "3",
-        "--colregs", "no_such_scenario", "--multi", "multi_ship_3", "--no-figures",
-        "--out", str(tmp_path / "b"),
+    assert main(["--battery", "colregs", "--per-type", "0", "--policy", "autopilot"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().count("\n") == 0 and "--per-type must be >= 1" in err
+    assert main(["--leg-nm", "30,10", "--policy", "autopilot", "--out", str(tmp_path / "a")]) == 2
+    assert "--leg-nm" in capsys.readouterr().err
+    failed = main(
+        ["--policy", "autopilot", "--areas", "balearic", "--episodes", "1", "--max-steps", "3",
+         "--colregs", "no_such_scenario", "--multi", "multi_ship_3", "--no-figures",
+         "--out", str(tmp_path / "b")]
     )  # fmt: skip
-    assert failed.returncode == 1, failed.stderr[-2000:]
-    assert "no_such_scenario" in failed.stderr
+    assert failed == 1
+    assert "no_such_scenario" in capsys.readouterr().err
     assert "no_such_scenario" in (tmp_path / "b" / "report.md").read_text()
 
 

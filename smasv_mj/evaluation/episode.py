@@ -1,9 +1,10 @@
 """The one rollout: run an episode with a policy and record what every report needs.
 
-:func:`run_episode` is the project's only episode loop: ``smasv_mj.evaluate``, ``render``,
-training's evaluations and the export's held-out evaluation all run episodes through it. It
-returns an :class:`EpisodeRecord`, taken once per control step (index 0 is the state after
-the reset): every ship's state (north, east, heading, speed) and whether it is still sailing,
+:func:`run_episode` is the project's one episode loop: ``smasv_mj.evaluate`` and ``render`` run
+their episodes through it, and it serves training's evaluations and the export as well (it
+takes their gymnasium environments and flat observations). It returns an
+:class:`EpisodeRecord`, taken once per control step (index 0 is the state after the reset):
+every ship's state (north, east, heading, speed) and whether it is still sailing,
 the own ship's rudder angle and command, the action, the reward and its terms, and the
 nearest lidar return; the episode's cylinders, safe distance, outcome and how it ended; and
 per target ship the realised CPA and the encounter (:mod:`smasv_mj.evaluation.encounters`).
