@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from smasv_mj import chart, planning
 from smasv_mj.colregs import (
     Encounter,
     ShipState,
@@ -36,10 +37,6 @@ from smasv_mj.units import deg_to_rad, kn_to_ms, nm_to_m, rad_to_deg
 SCENARIOS = list_scenarios()
 
 
-def _chart():
-    return pytest.importorskip("smasv_mj.chart")
-
-
 def test_battery_covers_every_encounter_kind_at_several_angles():
     kinds = {}
     for name in SCENARIOS:
@@ -55,7 +52,7 @@ def test_battery_covers_every_encounter_kind_at_several_angles():
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_shipped_scenario_loads_and_classifies_as_labelled(name):
-    sc = load_scenario(name) if _needs_chart(name) is False else _load_with_chart(name)
+    sc = load_scenario(name)
     own = sc.own.initial
     assert sc.targets, "every shipped scenario has traffic"
     for t in sc.targets:
@@ -73,27 +70,15 @@ def test_shipped_scenario_loads_and_classifies_as_labelled(name):
         assert held is t.label, f"{name}/{t.name} at {first} s"
 
 
-def _needs_chart(name: str) -> bool:
-    return load_scenario(name, chart_defaults=lambda c: ((0.0, 0.0), (1.0, 0.0))).chart != OPEN_SEA
-
-
-def _load_with_chart(name):
-    _chart()
-    return load_scenario(name)
-
-
 def test_known_charts_are_the_chart_modules_named_areas():
-    chart = _chart()
     assert set(known_charts()) == set(chart.list_charts()) | {OPEN_SEA}
 
 
 @pytest.mark.parametrize("name", ["env3_colregs", "env4_colregs", "env7_colregs"])
 def test_paper_scenarios_keep_every_ship_on_water_until_its_cpa(name):
-    chart = _chart()
     sc = load_scenario(name)
     c = chart.load(sc.chart)
     own = sc.own.initial
-    planning = pytest.importorskip("smasv_mj.planning")
     route = planning.plan_route(c, c.default_start, c.default_goal)
     first_leg = route.waypoints[1] - route.waypoints[0]  # (x, y)
     assert own.heading == pytest.approx(math.atan2(first_leg[0], first_leg[1]) % (2 * math.pi))

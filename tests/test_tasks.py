@@ -1,8 +1,11 @@
 """Suite test over every registered task (dm_control's ``suite_test`` is the model).
 
-Specs hold; observations are finite and change; the same seed gives the identical episode;
-randomised resets differ; the reward is the sum of its terms; MuJoCo raises no warnings;
-gymnasium's env checker passes; a NaN action is refused with a clear error.
+Specs hold; observations are finite and change, share no memory with each other, with the
+next step's or with the physics, and hold no element constant unless it sits at its channel's
+saturation; the same seed gives the identical episode; randomised resets differ; the reward
+terms follow from the physics state (recomputed here from positions, heading and lidar); MuJoCo
+raises no warnings; gymnasium's env checker passes; a NaN action is refused with a clear error;
+the registry holds exactly the training tasks, one task per sea area and one per scenario file.
 """
 
 from __future__ import annotations
@@ -14,7 +17,10 @@ import numpy as np
 import pytest
 
 import smasv_mj
+from smasv_mj.chart import list_charts
 from smasv_mj.tasks import gym as smasv_gym
+from smasv_mj.traffic import list_scenarios
+from smasv_mj.units import nm_to_m
 
 N_STEPS = 12
 
@@ -29,20 +35,19 @@ def _reseed(env, seed):
 
 
 def _rollout(env, seed, n=N_STEPS):
-    """(observations, rewards, term sums) of a seeded episode with seeded random actions."""
+    """(observations, rewards) of a seeded episode with seeded random actions."""
     _reseed(env, seed)
     rng = np.random.default_rng(seed)
     ts = env.reset()
     obs = [smasv_gym.flatten(ts.observation)]
-    rewards, sums = [], []
+    rewards = []
     for _ in range(n):
         ts = env.step(rng.uniform(-1.0, 1.0, size=1))
         obs.append(smasv_gym.flatten(ts.observation))
         rewards.append(ts.reward)
-        sums.append(sum(env.task.reward_terms.values()))
         if ts.last():
             break
-    return np.array(obs), np.array(rewards), np.array(sums)
+    return np.array(obs), np.array(rewards)
 
 
 def _randomised(env) -> bool:
@@ -55,10 +60,16 @@ def _randomised(env) -> bool:
 ALL = list(smasv_mj.ALL_TASKS)
 
 
-def test_registry_has_the_paper_tasks():
-    for name in ("env_train", "env_train_fixed", "chesapeake"):
-        assert name in ALL
-    assert len(ALL) >= 12  # env_train(+fixed), eight sea areas, chesapeake, scenarios
+def test_registry_holds_the_training_tasks_every_sea_area_and_every_scenario_once():
+    training = {"env_train", "env_train_fixed", "env_train_paper", "env_train_traffic"}
+    assert len(ALL) == len(set(ALL)), "a task name is registered twice"
+    assert set(ALL) == training | set(list_charts()) | set(list_scenarios())
+    assert "chesapeake" in ALL
+
+
+@pytest.mark.parametrize("task_name", list_charts())
+def test_a_sea_area_task_sails_its_own_chart(task_name):
+    assert _env(task_name).task.world.chart.name == task_name
 
 
 @pytest.mark.parametrize("task_name", ALL)
@@ -68,16 +79,120 @@ def test_specs_hold_and_observations_are_finite_and_change(task_name):
     action = env.action_spec()
     assert action.shape == (1,)
     assert action.minimum == -1.0 and action.maximum == 1.0
-    obs, rewards, sums = _rollout(env, seed=1)
+    obs, rewards = _rollout(env, seed=1)
     ts = env.reset()
     for key, value in ts.observation.items():
         assert value.shape == spec[key].shape, key
     assert np.all(np.isfinite(obs))
     assert np.all(np.isfinite(rewards))
     assert not np.allclose(obs[0], obs[-1]), "observation did not change while sailing"
-    # the reward is the sum of its five terms, every step
-    np.testing.assert_allclose(rewards, sums, rtol=0, atol=1e-9)
     assert env.physics.data.warning.number.sum() == 0, "MuJoCo raised warnings"
+
+
+@pytest.mark.parametrize("task_name", ALL)
+def test_observation_arrays_share_no_memory(task_name):
+    # dm_control suite_test: a step must not overwrite the arrays an earlier step returned.
+    env = _env(task_name)
+    first = env.reset().observation
+    second = env.step(np.zeros(1)).observation
+    arrays = [("reset", k, v) for k, v in first.items()] + [
+        ("step", k, v) for k, v in second.items()
+    ]
+    physics = [env.physics.data.sensordata, env.physics.data.qpos, env.physics.data.xpos]
+    for i, (when_a, key_a, a) in enumerate(arrays):
+        for when_b, key_b, b in arrays[i + 1 :]:
+            assert not np.may_share_memory(a, b), (when_a, key_a, when_b, key_b)
+        for p in physics:
+            assert not np.may_share_memory(a, p), (when_a, key_a, "physics")
+
+
+def _saturated(task, key: str, index: int, value: float) -> bool:
+    """Whether a constant observation element sits where its channel saturates: a beam
+    with no return (range limit), no hull gap inside the proximity scale, an empty traffic
+    slot or a clipped traffic feature, a target beyond the distance cap; in the paper's
+    observation the virtual target's position holds until the waypoint switches."""
+    from smasv_mj.tasks.navigation import TARGET_DISTANCE_CAP
+
+    if task.config.observation == "paper":
+        return key == "target" or (key == "lidar" and value == 1.0)
+    return {
+        "lidar": value == 1.0,
+        "proximity": 0.0 <= value < 1e-6,
+        "traffic": value in (-1.0, 0.0, 1.0),
+        "target": index == 0 and value == TARGET_DISTANCE_CAP,
+    }.get(key, False)
+
+
+@pytest.mark.parametrize("task_name", ALL)
+def test_no_observation_element_is_constant_unless_saturated(task_name):
+    # dm_control suite_test: every element moves over a few random steps (two episodes).
+    env = _env(task_name)
+    rng = np.random.default_rng(3)
+    seen = {k: [] for k in env.observation_spec()}
+    for _ in range(2):
+        ts = env.reset()
+        for _ in range(8):
+            for k, v in ts.observation.items():
+                seen[k].append(np.array(v, dtype=float).ravel())
+            ts = env.step(rng.uniform(-1.0, 1.0, size=1))
+            if ts.last():
+                break
+    stuck = []
+    for key, rows in seen.items():
+        rows = np.array(rows)
+        for i in np.flatnonzero(rows.std(axis=0) == 0):
+            if not _saturated(env.task, key, int(i), float(rows[0, i])):
+                stuck.append((key, int(i), float(rows[0, i])))
+    assert not stuck, f"constant observation elements (key, index, value): {stuck}"
+
+
+def _reward_oracle(env, target, xy_before):
+    """The step's goal, yaw and obstacle terms recomputed from the physics state and the
+    virtual target of the step, by the paper's formulas (Cui et al. 2023, eqs. 21-23)."""
+    w = env.task.config.reward
+    phys = env.physics
+    xy = np.asarray(phys.position_xy("own"))
+    d_before = float(np.hypot(*(target - xy_before)))
+    d_now = float(np.hypot(*(target - xy)))
+    bearing = math.atan2(target[0] - xy[0], target[1] - xy[1])  # clockwise from north
+    err = (phys.heading("own") - bearing + math.pi) % (2 * math.pi) - math.pi
+    nearest = float(np.min(phys.lidar_ranges("own")))
+    if nearest < w.safe_distance_m:
+        obstacle = w.obstacle_near
+    elif nearest < w.radar_radius_m:
+        obstacle = w.obstacle_seen
+    else:
+        obstacle = 0.0
+    return {
+        "goal": w.lambda_g * (d_before - d_now),
+        "yaw": w.lambda_a * (w.t_r - abs(err)) * math.exp(-w.epsilon * d_now / nm_to_m(1.0)),
+        "obstacle": obstacle,
+    }
+
+
+@pytest.mark.parametrize("task_name", ALL)
+def test_reward_terms_follow_from_the_physics_state(task_name):
+    env = _env(task_name)
+    w = env.task.config.reward
+    rng = np.random.default_rng(5)
+    env.reset()
+    for _ in range(N_STEPS):
+        target = np.array(env.task.virtual_target("own"), dtype=float)
+        xy_before = np.asarray(env.physics.position_xy("own"), dtype=float).copy()
+        ts = env.step(rng.uniform(-1.0, 1.0, size=1))
+        terms = env.task.reward_terms
+        expect = _reward_oracle(env, target, xy_before)
+        for name, value in expect.items():
+            assert terms[name] == pytest.approx(value, rel=1e-9, abs=1e-9), name
+        outcome = env.task.outcome
+        terminal = {"sailing": 0.0, "arrived": w.reach}.get(outcome, w.collision)
+        assert terms["terminal"] == terminal
+        if w.clearance == 0.0:
+            assert terms["clearance"] == 0.0
+        rest = sum(v for k, v in terms.items() if k not in (*expect, "terminal"))
+        assert ts.reward == pytest.approx(sum(expect.values()) + terminal + rest, abs=1e-9)
+        if ts.last():
+            break
 
 
 @pytest.mark.parametrize("task_name", ALL)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from smasv_mj import hydro
 from smasv_mj.colregs import (
     SAFE_DISTANCE_M,
     Encounter,
@@ -63,7 +64,6 @@ class HullShip:
     """The project's 3-DOF Fossen hull (smasv_mj.hydro) with its steering gear, RK2."""
 
     def __init__(self, s: ShipState):
-        hydro = pytest.importorskip("smasv_mj.hydro")
         self.p = hydro.paper_hull()
         self.hull = hydro.ScalarHull(self.p)
         self.gear = hydro.SteeringGear(self.p)
