@@ -10,7 +10,7 @@ collision avoidance for ships") and Hagen et al. (NTNU; the evaluator of the NTN
 simulator, published as "Safety and COLREG evaluation for marine collision avoidance
 algorithms", Ocean Engineering 2023) turned these into piecewise-linear penalties with named
 thresholds; we take their structure and their weights ``gamma`` and rescale their distances
-(tuned for small craft: preferred/minimum/near-miss/collision 190/100/50/30 m) to our 116 m ship
+(tuned for small craft: preferred/minimum/near-miss/collision 190/100/50/30 m) to our hull
 and the paper's 0.5 nm safe distance. Every threshold is a field of :class:`ComplianceParams`.
 
 Definitions, over the recorded series ``k = 0..N-1``:
@@ -79,6 +79,7 @@ from smasv_mj.colregs.geometry import (
     SAFE_DISTANCE_M,
     ShipState,
 )
+from smasv_mj.hydro import paper_hull
 from smasv_mj.units import deg_to_rad, nm_to_m
 
 
@@ -94,9 +95,9 @@ class ComplianceParams:
     """Preferred passing distance: no safety penalty beyond it (paper S1)."""
     r_min_m: float = nm_to_m(0.25)
     r_nm_m: float = nm_to_m(0.1)
-    """Near miss: 185 m, 1.6 ship lengths between centres."""
-    r_col_m: float = 116.0
-    """Collision: centres one hull length (116 m) apart."""
+    """Near miss: 185 m, 1.6 hull lengths between centres."""
+    r_col_m: float = paper_hull().length_m
+    """Collision: centres one hull length apart."""
     g_min: float = 0.2
     g_nm: float = 0.3
     g_col: float = 0.5

@@ -19,6 +19,7 @@ and returns its path.
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import matplotlib
@@ -29,11 +30,10 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
+from smasv_mj.tasks.reward import RewardWeights  # noqa: E402
 from smasv_mj.units import NAUTICAL_MILE_M  # noqa: E402
 
 DPI = 100
-SAFE_DISTANCE_NM = 0.5
-RADAR_NM = 3.5
 CHART_CMAP = ListedColormap([(0.80, 0.89, 0.96), (0.86, 0.80, 0.62)])  # water, land
 SHIP_COLOURS = ("tab:blue", "tab:purple", "tab:green", "tab:orange", "tab:brown", "tab:pink")
 
@@ -196,8 +196,13 @@ def draw_distances(ax, rec) -> None:
             ax.plot(
                 t_min, np.where(np.isfinite(d), d * nm, np.nan), lw=1.2, color=colour, label=label
             )
-    ax.axhline(SAFE_DISTANCE_NM, color="red", ls="--", lw=0.9, label="safe distance 0.5 nm")
-    ax.set_ylim(0.0, RADAR_NM * 2)
+    # The episode's own S1 where the record has it, else the paper's; the radar radius the
+    # paper's (the reward's defaults, Table 3).
+    paper = RewardWeights()
+    s1 = getattr(rec, "safe_distance_m", math.nan)
+    s1_nm = (s1 if math.isfinite(s1) else paper.safe_distance_m) * nm
+    ax.axhline(s1_nm, color="red", ls="--", lw=0.9, label=f"safe distance {s1_nm:g} nm")
+    ax.set_ylim(0.0, 2.0 * paper.radar_radius_m * nm)
     ax.set_xlabel("time, min")
     ax.set_ylabel("distance, nm")
     ax.grid(alpha=0.3)

@@ -35,6 +35,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from smasv_mj.hydro import paper_hull
+
+HULL_LENGTH_M = paper_hull().length_m
+"""The ship markers' smallest length: the hull's own."""
+
 CAMERAS = ("top", "chase", "follow")
 """Cameras the renderer knows; ``both`` on the command line means top and chase side by side."""
 
@@ -113,8 +118,8 @@ class EpisodeRenderer:
         physics: the task's physics (``env.physics``).
         camera: ``top``, ``chase`` or ``follow``.
         width, height: frame size in pixels.
-        follow_width_m: ground width of the ``follow`` view, m (default 2 x 3.5 nm radar
-            radius, so the whole radar circle is in view).
+        follow_width_m: ground width of the ``follow`` view, m (default twice the lidar
+            range of ``ship``, the radar radius, so the whole radar circle is in view).
         ship: the ship the ``follow`` camera and the beams belong to.
         lean: apply :func:`lean_model_visuals` and :data:`LEAN_RENDER_FLAGS`. The model's
             visual settings are changed in place (rendering only; physics is unaffected).
@@ -130,7 +135,7 @@ class EpisodeRenderer:
         width: int = 640,
         height: int = 480,
         *,
-        follow_width_m: float = 2.0 * 3.5 * 1852.0,
+        follow_width_m: float | None = None,
         ship: str = "own",
         lean: bool = True,
         chart_texture: bool = True,
@@ -143,6 +148,8 @@ class EpisodeRenderer:
         self.camera = camera
         self.width, self.height = int(width), int(height)
         self.ship = ship
+        if follow_width_m is None:  # the radar picture: the lidar's range on either side
+            follow_width_m = 2.0 * physics.lidar_range_m(ship)
         self.follow_width_m = float(follow_width_m)
         model = _mj_model(physics)
         self._model = model
@@ -344,7 +351,7 @@ class EpisodeRenderer:
 
     def _ship_markers(self, scn):
         ph = self.physics
-        length = max(14.0 * self._metres_per_px, 116.0)
+        length = max(14.0 * self._metres_per_px, HULL_LENGTH_M)
         for name in ph.ship_names():
             x, y = ph.position_xy(name)
             if abs(x) > 1e5 * self._extent:  # parked (arrived or failed target)
