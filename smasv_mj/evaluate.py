@@ -34,6 +34,9 @@ the error; the evaluation goes on, and the command exits 1 at the end.
 drawn from ``--seed``'s held-out stream, printed as tables per episode type and per encounter
 kind (``--json F`` keeps every episode).
 
+``--ray [ADDRESS]`` runs each sea area, scenario and battery episode type as a Ray task
+(:mod:`smasv_mj.parallel`; a local Ray instance without ADDRESS) with the same results.
+
 Collision check: besides the task's own outcome, the report counts *geometric* contacts: the
 hull centre came within the half beam of a cylinder's edge. The two should agree; a
 difference points at the task's contact detection.
@@ -119,6 +122,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--per-type", type=int, default=5, help="battery: episodes per encounter type (default 5)"
     )
     p.add_argument("--json", type=Path, help="battery: write every episode's readings here")
+    from smasv_mj.parallel import add_ray_argument
+
+    add_ray_argument(p)  # one Ray task per sea area, scenario or battery episode type
 
 
 def _err(exc: BaseException) -> str:
@@ -527,18 +533,29 @@ def evaluate(args, log=print) -> dict:
         "(smasv_mj.evaluation.legs)"
     )
     log(f"1. generalisation: {len(areas)} sea areas x {episodes} episode(s), {args.routes}")
-    res_areas = run_areas(
-        source, areas, episodes, args.seed, max_areas, fig_dir, log, args.routes, leg_range_m,
-        folder,
-    )  # fmt: skip
+    if args.ray is None:
+        res_areas = run_areas(
+            source, areas, episodes, args.seed, max_areas, fig_dir, log, args.routes, leg_range_m,
+            folder,
+        )  # fmt: skip
+    else:
+        res_areas = _on_ray(
+            args, "areas", areas, episodes, args.seed, max_areas, fig_dir, args.routes, leg_range_m
+        )
     log("2. COLREG verification scenarios")
-    res_colregs = run_scenarios(
-        source, colregs, args.seed, args.max_steps, fig_dir, log, multi=False, folder=folder
-    )
+    if args.ray is None:
+        res_colregs = run_scenarios(
+            source, colregs, args.seed, args.max_steps, fig_dir, log, multi=False, folder=folder
+        )
+    else:
+        res_colregs = _on_ray(args, "colregs", colregs, args.seed, args.max_steps, fig_dir)
     log("3. multi-ship scenarios")
-    res_multi = run_scenarios(
-        source, multi, args.seed, args.max_steps, fig_dir, log, multi=True, folder=folder
-    )
+    if args.ray is None:
+        res_multi = run_scenarios(
+            source, multi, args.seed, args.max_steps, fig_dir, log, multi=True, folder=folder
+        )
+    else:
+        res_multi = _on_ray(args, "multi", multi, args.seed, args.max_steps, fig_dir)
     from smasv_mj.evaluation.counterfactual import MANOEUVRE_THRESHOLD_RAD
 
     results = {
@@ -581,7 +598,10 @@ def battery(args, log=print) -> dict:
     source = policy_source(args.policy, seed=args.seed)
     _one_torch_thread()
     log(f"COLREG battery: {args.per_type} episode(s) per type, seed {args.seed}, {source.label}")
-    res = run_battery(source, args.per_type, args.seed, log=log)
+    if args.ray is None:
+        res = run_battery(source, args.per_type, args.seed, log=log)
+    else:
+        res = _battery_on_ray(args)
     res["command"] = "python -m smasv_mj.evaluate " + " ".join(sys.argv[1:])
     log("")
     log(report_markdown(res))
@@ -589,6 +609,68 @@ def battery(args, log=print) -> dict:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(_jsonable(res), indent=1) + "\n")
         log(f"wrote {args.json}")
+    return res
+
+
+def section_task(section: str, policy: str, seed: int, names: list, *rest) -> dict:
+    """One part of an evaluation (``areas``, ``colregs``, ``multi`` or ``battery`` for the
+    names given), with the policy loaded here: what ``--ray`` runs as one Ray task. The
+    arguments after ``names`` are those of ``run_areas`` / ``run_scenarios`` / ``run_battery``
+    after their names, less the log and the scratch folder."""
+    from smasv_mj.evaluation import policy_source
+
+    source = policy_source(policy, seed=seed)
+    _one_torch_thread()
+    folder = Path(tempfile.mkdtemp(prefix="smasv_eval_"))
+    if section == "areas":
+        episodes, first, max_steps, fig_dir, routes, leg_range_m = rest
+        return run_areas(
+            source, names, episodes, first, max_steps, fig_dir, print, routes, leg_range_m, folder
+        )
+    if section in ("colregs", "multi"):
+        first, max_steps, fig_dir = rest
+        multi = section == "multi"
+        return run_scenarios(
+            source, names, first, max_steps, fig_dir, print, multi=multi, folder=folder
+        )
+    if section == "battery":
+        from smasv_mj.evaluation.battery import run_battery
+
+        (per_type,) = rest
+        return run_battery(source, per_type, seed, log=print, folder=folder, types=tuple(names))
+    raise ValueError(f"unknown evaluation section {section!r}")
+
+
+def _on_ray(args, section: str, names, *rest) -> dict:
+    """``section`` with one Ray task per name; the results in the serial order."""
+    from smasv_mj.parallel import map_runs
+
+    rest = tuple(Path(r).resolve() if isinstance(r, Path) else r for r in rest)
+    jobs = [(section, args.policy, args.seed, [name], *rest) for name in names]
+    out: dict = {}
+    for part in map_runs(section_task, jobs, ray_address=args.ray):
+        out.update(part)
+    return out
+
+
+def _battery_on_ray(args) -> dict:
+    """The COLREG battery with one Ray task per episode type, merged as ``run_battery``
+    returns it (each type draws the same episodes as in the full battery; a no-target twin run
+    shared by several types is run once per type)."""
+    from smasv_mj.evaluation.battery import EPISODE_TYPES, summarise
+    from smasv_mj.parallel import map_runs
+
+    t0 = time.perf_counter()
+    jobs = [("battery", args.policy, args.seed, [t], args.per_type) for t in EPISODE_TYPES]
+    parts = map_runs(section_task, jobs, ray_address=args.ray)
+    res = dict(parts[0])
+    res["episodes"] = [e for part in parts for e in part["episodes"]]
+    res["types"] = list(EPISODE_TYPES)
+    res["twin_runs"] = sum(part["twin_runs"] for part in parts)
+    res["by_type"] = summarise(res["episodes"], "type")
+    res["by_kind"] = summarise(res["episodes"], "kind")
+    res["overall"] = summarise(res["episodes"], None)["all"]
+    res["wall_s"] = time.perf_counter() - t0
     return res
 
 

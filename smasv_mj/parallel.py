@@ -24,11 +24,14 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from smasv_mj.inputs import InputError
+
 LOCAL = "local"
 
 
-class RayUnavailable(RuntimeError):
-    """``--ray`` was asked for but Ray is not installed or cannot be reached."""
+class RayUnavailable(InputError):
+    """``--ray`` was asked for but Ray is not installed or cannot be reached (a command line
+    reports it as one line, exit 2)."""
 
 
 def add_ray_argument(parser) -> None:

@@ -76,3 +76,40 @@ def test_compare_on_ray_gives_the_serial_numbers(tmp_path, local_ray):
     assert _returns(tmp_path / "serial" / "runs" / "sac__1") != _returns(
         tmp_path / "serial" / "runs" / "sac__2"
     )
+
+
+def _without_times(x):
+    if isinstance(x, dict):
+        return {k: _without_times(v) for k, v in x.items() if k not in ("wall_s", "figure")}
+    if isinstance(x, list):
+        return [_without_times(v) for v in x]
+    return x
+
+
+def test_evaluate_on_ray_gives_the_serial_results(tmp_path, local_ray):
+    import json
+
+    from smasv_mj import evaluate
+
+    common = [
+        "--policy",
+        "autopilot",
+        "--areas",
+        "dover",
+        "--episodes",
+        "2",
+        "--max-steps",
+        "40",
+        "--colregs",
+        "env3_colregs",
+        "--multi",
+        "multi_ship_3",
+        "--no-figures",
+    ]
+    assert evaluate.main([*common, "--out", str(tmp_path / "serial")]) == 0
+    assert evaluate.main([*common, "--out", str(tmp_path / "ray"), "--ray"]) == 0
+    a, b = (json.loads((tmp_path / d / "results.json").read_text()) for d in ("serial", "ray"))
+    for section in ("areas", "colregs", "multi_ship"):
+        assert _without_times(a[section]) == _without_times(b[section]), section
+    assert a["failed"] == [] and len(a["areas"]["dover"]["episodes"]) == 2
+    assert a["colregs"]["env3_colregs"]["targets"] and a["multi_ship"]["multi_ship_3"]["outcomes"]
