@@ -251,7 +251,9 @@ def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict, R
     saved = config_from_dict(RunConfig, saved_values, f"{where}: run_config")
     check_task_name(run.task, f"{where}: run_config.task")
     _, cfg_cls = ALGOS[run.algo]
-    algo_cfg = config_from_dict(cfg_cls, dict(ckpt["algo_config"]), f"checkpoint[{run.algo}]")
+    algo_cfg = config_from_dict(
+        cfg_cls, dict(ckpt["algo_config"]), f"{where}: algo_config[{run.algo}]"
+    )
     algo_cfg = apply_algo_flags(args, run.algo, algo_cfg)
     if run.total_steps <= ckpt["counters"]["global_step"]:
         print(
