@@ -179,6 +179,10 @@ class ShipPhysics(engine.Physics):
         logging.warning(message)
 
     # Named accessors --------------------------------------------------------------------
+    def time(self) -> float:
+        """Episode time in seconds (dm_control's accessor, read from the raw mjData)."""
+        return self._raw[1].time
+
     def ship_names(self) -> tuple[str, ...]:
         """Names of the hulls in the scene (``own``, ``ts01``, ...)."""
         return self._hydro.hulls
