@@ -78,3 +78,15 @@ def test_compare_cli_writes_curves_and_the_convergence_table(tmp_path):
     for algo in ("sac", "ppo"):
         for seed in (1, 2):
             assert (cmp / "runs" / f"{algo}__{seed}" / "checkpoint.pt").exists()
+
+
+def test_ray_without_ray_installed_is_one_error_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    from smasv_mj import compare
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    code = compare.main(
+        ["--task", "gym:Pendulum-v1", "--algos", "sac", "--seeds", "1", "--total-steps", "10",
+         "--out", str(tmp_path), "--ray"]
+    )  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "pip install -e '.[ray]'" in err[0]
