@@ -113,6 +113,13 @@ def read_checked(path: str | os.PathLike, what: str = "checkpoint") -> dict:
     size = check_regular_file(path, f"{what} file", CheckpointError, max_bytes=MAX_FILE_BYTES)
     if size == 0:
         raise CheckpointError(f"{path}: empty file (0 bytes), not a {what}")
+    with open(path, "rb") as fh:
+        magic = fh.read(4)
+    if magic != b"PK\x03\x04":
+        raise CheckpointError(
+            f"{path}: not a torch {what} file (torch.save writes a zip archive starting "
+            f"with PK; this one starts with {magic!r})"
+        )
     try:
         data = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
     except Exception as exc:  # noqa: BLE001 - torch raises anything from EOFError to KeyError

@@ -23,8 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file
-from smasv_mj.agents.common import atomic_torch_save
+from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
 from smasv_mj.agents.envs import make_env
 from smasv_mj.agents.evaluation_stats import episode_row, summarize
 from smasv_mj.agents.model_card import CardInputs, model_card
@@ -289,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     meta["seed"] = run["seed"]  # with task_options: what re-evaluating the file needs
     meta["task_options"] = dict(task_options)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_torch_save(meta, args.out)
+    save_checked(meta, args.out)
     card = model_card(
         CardInputs(
             out=args.out,
