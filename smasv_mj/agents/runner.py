@@ -108,7 +108,10 @@ class RunConfig:
         require(self.log_every >= 1, "log_every must be >= 1")
         require(self.torch_threads >= 0, "torch_threads must be >= 0")
         require(self.collectors >= 0, "collectors must be >= 0")
-        require(self.collectors == 0 or self.algo in ("sac", "ddpg"), "collectors: sac, ddpg")
+        require(
+            self.collectors == 0 or self.algo in ("sac", "ddpg"),
+            f"collectors > 0 needs a replay-based algo (sac, ddpg), not {self.algo!r}",
+        )
         require(bool(self.task), "task must not be empty")
 
 
