@@ -28,13 +28,41 @@ import shlex
 import sys
 from pathlib import Path
 
-from smasv_mj.agents import ALGOS
-from smasv_mj.agents.common import ConfigError, config_from_dict, describe_config
-from smasv_mj.agents.envs import allow_gym_id, check_task_name
-from smasv_mj.agents.runner import RunConfig, Trainer, default_run_dir, load_checkpoint
+from smasv_mj.agents import ALGO_NAMES
 from smasv_mj.cli import command_line
 from smasv_mj.inputs import read_toml
 from smasv_mj.resources import data_dir
+
+_STACK = (
+    "ALGOS",
+    "ConfigError",
+    "config_from_dict",
+    "describe_config",
+    "allow_gym_id",
+    "check_task_name",
+    "RunConfig",
+    "Trainer",
+    "default_run_dir",
+    "load_checkpoint",
+)
+
+
+def _load_stack() -> None:
+    """Bind the training stack (torch) on first use: ``--help`` does not import it."""
+    global ALGOS, ConfigError, config_from_dict, describe_config, allow_gym_id, check_task_name
+    global RunConfig, Trainer, default_run_dir, load_checkpoint
+    from smasv_mj.agents import ALGOS
+    from smasv_mj.agents.common import ConfigError, config_from_dict, describe_config
+    from smasv_mj.agents.envs import allow_gym_id, check_task_name
+    from smasv_mj.agents.runner import RunConfig, Trainer, default_run_dir, load_checkpoint
+
+
+def __getattr__(name: str):
+    if name in _STACK:
+        _load_stack()
+        return globals()[name]
+    raise AttributeError(f"module 'smasv_mj.train' has no attribute {name!r}")
+
 
 # Flags that map onto RunConfig fields, and the ones a resumed run may change.
 RUN_FLAGS = (
@@ -78,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--algo", choices=list(ALGOS), help="algorithm (default sac)")
+    p.add_argument("--algo", choices=list(ALGO_NAMES), help="algorithm (default sac)")
     p.add_argument(
         "--task", help="task name, scenario file or gym:<registered id> (default env_train)"
     )
@@ -149,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def load_toml(path: Path) -> dict:
     """A configuration file (UTF-8 TOML, a regular file of at most 4 MiB) as a dict."""
+    _load_stack()
     if not Path(path).exists():
         raise ConfigError(f"config file {path} does not exist")
     return read_toml(path, "configuration file", ConfigError)
@@ -182,6 +211,7 @@ def resolve(args: argparse.Namespace) -> tuple[RunConfig, object]:
 
 def apply_algo_flags(args: argparse.Namespace, algo: str, algo_cfg):
     """``algo_cfg`` with the ``ALGO_FLAGS`` given on the command line set (and validated)."""
+    _load_stack()
     values = {}
     for key, algos in ALGO_FLAGS.items():
         v = getattr(args, key, None)
@@ -198,6 +228,7 @@ def apply_algo_flags(args: argparse.Namespace, algo: str, algo_cfg):
 
 def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, object]:
     """Configs from an optional TOML file with run-level ``overrides`` on top."""
+    _load_stack()
     file = load_toml(config) if config else {}
     where = str(config) if config else "config"
     run_values = {k: v for k, v in file.items() if not isinstance(v, dict)}
@@ -227,6 +258,7 @@ def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, obje
 def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict, RunConfig]:
     """The resumed run's config (with this session's flags), its algo config, the checkpoint,
     and the config to record (without one-off flags unless ``--save-flags``)."""
+    _load_stack()
     if args.config is not None:
         raise ConfigError("--resume takes the configuration from the checkpoint; drop --config")
     ckpt = load_checkpoint(args.resume)
@@ -267,6 +299,7 @@ def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict, R
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _load_stack()
     if args.gym_id is not None:
         if args.task is not None:
             parser.error("give one of --task and --gym-id")

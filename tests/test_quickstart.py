@@ -103,7 +103,13 @@ def test_chart_show_writes_under_renders_or_out(tmp_path):
     assert out.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("module", ["smasv_mj.bench"])
+def test_the_algorithm_names_need_no_torch_and_match_the_algorithms():
+    from smasv_mj import agents
+
+    assert agents.ALGO_NAMES == tuple(agents.ALGOS)
+
+
+@pytest.mark.parametrize("module", ["smasv_mj.bench", "smasv_mj.train"])
 def test_help_does_not_import_torch(module, tmp_path):
     code = (
         "import runpy, sys\n"

@@ -10,23 +10,55 @@ Public API:
 
 from __future__ import annotations
 
-from smasv_mj.agents.ac import AC, ACConfig
-from smasv_mj.agents.ddpg import DDPG, DDPGConfig
-from smasv_mj.agents.envs import make_env
-from smasv_mj.agents.policy import PRETRAINED_PATH, Policy, load_policy
-from smasv_mj.agents.ppo import PPO, PPOConfig, PPOImproved, PPOImprovedConfig
-from smasv_mj.agents.sac import SAC, SACConfig
+from importlib import import_module
 
-ALGOS = {
-    "sac": (SAC, SACConfig),
-    "ddpg": (DDPG, DDPGConfig),
-    "ppo": (PPO, PPOConfig),
-    "ppo-improved": (PPOImproved, PPOImprovedConfig),
-    "ac": (AC, ACConfig),
+ALGO_NAMES = ("sac", "ddpg", "ppo", "ppo-improved", "ac")
+"""The keys of ``ALGOS``, without importing torch (command-line choices)."""
+
+# name -> module: imported on first use (PEP 562), so that a command line's --help, or a module
+# that only needs ALGO_NAMES, does not import torch.
+_LAZY = {
+    "AC": "ac",
+    "ACConfig": "ac",
+    "DDPG": "ddpg",
+    "DDPGConfig": "ddpg",
+    "make_env": "envs",
+    "PRETRAINED_PATH": "policy",
+    "Policy": "policy",
+    "load_policy": "policy",
+    "PPO": "ppo",
+    "PPOConfig": "ppo",
+    "PPOImproved": "ppo",
+    "PPOImprovedConfig": "ppo",
+    "SAC": "sac",
+    "SACConfig": "sac",
 }
+_ALGO_CLASSES = {
+    "sac": ("SAC", "SACConfig"),
+    "ddpg": ("DDPG", "DDPGConfig"),
+    "ppo": ("PPO", "PPOConfig"),
+    "ppo-improved": ("PPOImproved", "PPOImprovedConfig"),
+    "ac": ("AC", "ACConfig"),
+}
+
+
+def __getattr__(name: str):
+    if name == "ALGOS":
+        value = {
+            algo: (__getattr__(agent), __getattr__(config))
+            for algo, (agent, config) in _ALGO_CLASSES.items()
+        }
+    elif name in _LAZY:
+        value = getattr(import_module(f"smasv_mj.agents.{_LAZY[name]}"), name)
+    else:
+        raise AttributeError(f"module 'smasv_mj.agents' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "ALGOS",
+    "ALGO_NAMES",
     "AC",
     "ACConfig",
     "DDPG",
