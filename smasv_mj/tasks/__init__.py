@@ -24,6 +24,7 @@ Any scenario file path loads as a task too: ``load("path/to/my_scenario.toml")``
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 from dm_control.rl import control
@@ -43,6 +44,9 @@ from smasv_mj.tasks.worlds import (
 
 __all__ = [
     "ALL_TASKS",
+    "SUITE",
+    "TaskEntry",
+    "register",
     "MAX_RUDDER_COMMAND_RAD",
     "OBSERVATION_VARIANTS",
     "OWN_SHIP",
@@ -57,23 +61,6 @@ __all__ = [
 ]
 
 
-def _chart_task_names() -> list[str]:
-    from smasv_mj.chart import list_charts
-
-    return [name for name in list_charts()]
-
-
-def _all_tasks() -> tuple[str, ...]:
-    charts = _chart_task_names()
-    names = ["env_train", "env_train_fixed", "env_train_paper", "env_train_traffic"]
-    names += [c for c in charts if c != "env_train"]
-    return tuple(names + [s for s in scenario_task_names() if s not in names])
-
-
-ALL_TASKS = _all_tasks()
-"""Every registered task name."""
-
-# Per-task defaults; the user's keyword arguments override them.
 _UNKNOWN_DEFAULT = (1, 3)
 TRAFFIC_DEFAULT = (0, 3)
 """Target ships per ``env_train_traffic`` episode."""
@@ -84,21 +71,80 @@ starboard alteration earns ~3 per step at 2 nm while it costs ~16 per step of pr
 about what it costs."""
 
 
-def _default_config(task_name: str) -> dict:
-    if task_name == "env_train_paper":
-        return {"unknown_obstacles": _UNKNOWN_DEFAULT, "observation": "paper"}
-    if task_name == "env_train_traffic":
-        return {
-            "unknown_obstacles": _UNKNOWN_DEFAULT,
-            "traffic": TRAFFIC_DEFAULT,
-            "traffic_contacts": False,
-            "reward": {"colregs_scale": COLREGS_SCALE_TRAFFIC},
-        }
-    if task_name.startswith("env_train"):
-        return {"unknown_obstacles": _UNKNOWN_DEFAULT}
-    if task_name in _chart_task_names():
-        return {"unknown_obstacles": _UNKNOWN_DEFAULT}
-    return {}
+@dataclasses.dataclass(frozen=True)
+class TaskEntry:
+    """One registered task: how its world is built and its TaskConfig defaults."""
+
+    name: str
+    world: Callable[..., World]  # (config, **world_kwargs) -> World
+    defaults: dict
+    tags: tuple[str, ...] = ()
+
+
+SUITE: dict[str, TaskEntry] = {}
+"""Every registered task by name (like dm_control's ``suite._DOMAINS``)."""
+
+
+def register(name: str, world, defaults: dict | None = None, tags: tuple[str, ...] = ()):
+    """Add a task: ``world(config, **world_kwargs) -> World`` and its TaskConfig defaults."""
+    if name in SUITE:
+        raise ValueError(f"task {name!r} is registered twice")
+    SUITE[name] = TaskEntry(name, world, dict(defaults or {}), tuple(tags))
+
+
+def _training_sea(name: str, random_routes: bool):
+    def build(config, **kw):
+        world = chart_world("env_train", config, random_routes=random_routes, **kw)
+        world.name = name
+        return world
+
+    return build
+
+
+def _chart(name: str):
+    return lambda config, **kw: chart_world(name, config, **kw)
+
+
+def _scenario(name: str):
+    return lambda config, **kw: scenario_world(name, config)
+
+
+_UNKNOWN = {"unknown_obstacles": _UNKNOWN_DEFAULT}
+register("env_train", _training_sea("env_train", True), _UNKNOWN, ("training",))
+register("env_train_fixed", _training_sea("env_train_fixed", False), _UNKNOWN, ("training",))
+register(
+    "env_train_paper",
+    _training_sea("env_train_paper", True),
+    {**_UNKNOWN, "observation": "paper"},
+    ("training",),
+)
+register(
+    "env_train_traffic",
+    _training_sea("env_train_traffic", True),
+    {
+        **_UNKNOWN,
+        "traffic": TRAFFIC_DEFAULT,
+        "traffic_contacts": False,
+        "reward": {"colregs_scale": COLREGS_SCALE_TRAFFIC},
+    },
+    ("training", "colregs"),
+)
+
+
+def _register_data_tasks() -> None:
+    from smasv_mj.chart import list_charts
+
+    for chart in list_charts():
+        if chart != "env_train":
+            register(chart, _chart(chart), _UNKNOWN, ("sea_area",))
+    for name in scenario_task_names():
+        if name not in SUITE:
+            register(name, _scenario(name), {}, ("scenario",))
+
+
+_register_data_tasks()
+ALL_TASKS = tuple(SUITE)
+"""Every registered task name."""
 
 
 def load(
@@ -122,7 +168,7 @@ def load(
             tasks, ``random_routes`` / ``route_length_m``.
     """
     is_path = task_name.endswith(".toml") or Path(task_name).exists()
-    if not is_path and task_name not in ALL_TASKS:
+    if not is_path and task_name not in SUITE:
         raise ValueError(f"unknown task {task_name!r}; known tasks: {', '.join(ALL_TASKS)}")
     world_kwargs = {
         k: task_kwargs.pop(k) for k in ("random_routes", "route_length_m") if k in task_kwargs
@@ -131,24 +177,18 @@ def load(
     bad = sorted(set(task_kwargs) - fields)
     if bad:
         raise ValueError(f"unknown task option(s) {bad}; TaskConfig fields: {sorted(fields)}")
-    defaults = _default_config(task_name)
+    entry = SUITE.get(task_name)
+    defaults = entry.defaults if entry is not None else {}
     merged = {**defaults, **task_kwargs}
     if isinstance(defaults.get("reward"), dict) and isinstance(task_kwargs.get("reward"), dict):
         merged["reward"] = {**defaults["reward"], **task_kwargs["reward"]}
     if "reward" in merged and isinstance(merged["reward"], dict):
         merged["reward"] = RewardWeights(**merged["reward"])
     config = TaskConfig(**merged)
-
-    if is_path or task_name in scenario_task_names():
+    if entry is None:  # a scenario file path
         world = scenario_world(task_name, config)
-    elif task_name in ("env_train", "env_train_paper", "env_train_traffic"):
-        world = chart_world("env_train", config, random_routes=True, **world_kwargs)
-        world.name = task_name
-    elif task_name == "env_train_fixed":
-        world = chart_world("env_train", config, random_routes=False, **world_kwargs)
-        world.name = "env_train_fixed"
     else:
-        world = chart_world(task_name, config, **world_kwargs)
+        world = entry.world(config, **world_kwargs)
 
     physics = build_physics(world, config)
     task = Navigation(world, config, random=seed, target_policy=target_policy)

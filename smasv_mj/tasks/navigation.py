@@ -28,6 +28,7 @@ from smasv_mj.scene.hull import beam_hull_extent_m
 from smasv_mj.tasks import reward as rw
 from smasv_mj.tasks.colregs_reward import ColregsReward
 from smasv_mj.tasks.config import TaskConfig
+from smasv_mj.tasks.layout import SHIP_LENGTH_M, EpisodeSampler
 from smasv_mj.tasks.world import (
     OWN_SHIP,
     PARKED_SHIP_XY_M,
@@ -53,8 +54,6 @@ HULL_OUTLINE_BODY_M = (
 
 BEAM_HULL_EXTENT_M = beam_hull_extent_m()
 """(24,) beam origin to the collision box's edge along each beam, m: range minus it = hull gap."""
-SHIP_LENGTH_M = float(BEAM_HULL_EXTENT_M[0] + BEAM_HULL_EXTENT_M[len(BEAM_HULL_EXTENT_M) // 2])
-"""L of the collision box (bow beam plus stern beam), 116 m: the task's length scale."""
 PROXIMITY_SCALE_M = SHIP_LENGTH_M
 """Length scale of the ``proximity`` observation, one ship length: exp(-gap / L)."""
 
@@ -117,13 +116,14 @@ class Navigation(base.Task):
         self._time_limit_s = math.inf
         self._command = 0.0
         self._colregs = ColregsReward(self.config.reward)
+        self._sampler = EpisodeSampler(world, self.config)
         self._traffic: list = []  # this episode's drawn encounters (EncounterSpec)
 
     # ------------------------------------------------------------------ episode set-up
     def initialize_episode(self, physics):
         cfg = self.config
-        if self.world.random_routes:
-            self._sample_route()
+        layout = self._sampler.sample(self.random)
+        self.world.apply_layout(layout)
         own = self.world.own
         length = float(np.sum(np.linalg.norm(np.diff(own.waypoints, axis=0), axis=1)))
         self._time_limit_s = max(
@@ -133,17 +133,13 @@ class Navigation(base.Task):
         if scenario is not None and scenario.time_limit_s is not None:
             self._time_limit_s = float(scenario.time_limit_s)
         for plan in self.world.ships:
-            psi = plan.heading
-            if plan.name == OWN_SHIP and cfg.random_start_heading_rad > 0:
-                psi += self.random.uniform(
-                    -cfg.random_start_heading_rad, cfg.random_start_heading_rad
-                )
+            psi = layout.own_heading if plan.name == OWN_SHIP else plan.heading
             physics.set_ship_state(plan.name, plan.start_xy[0], plan.start_xy[1], psi, plan.speed)
             physics.set_rudder_command(plan.name, 0.0)
             self._wp_index[plan.name] = 1
             self._outcome[plan.name] = "sailing"
-        self._place_unknown_obstacles(physics)
-        self._place_traffic(physics)
+        self._place_unknown_obstacles(physics, layout.unknown)
+        self._place_traffic(physics, layout.traffic)
         self._trackers = {t.name: colregs.EncounterTracker() for t in self.world.targets}
         self._colregs.reset()
         for plan in self.world.targets:
@@ -155,196 +151,57 @@ class Navigation(base.Task):
         self._d_prev = self._distance_to_target(physics, OWN_SHIP)
         super().initialize_episode(physics)
 
-    def _sample_route(self, max_tries: int = 200):
-        """A new start, goal and A* route on water, as the paper does every training round."""
-        from smasv_mj.planning import PlanningError, inflate
-        from smasv_mj.tasks.worlds import own_plan, plan
-
-        chart = self.world.chart
-        if getattr(self, "_inflated", None) is None:
-            self._inflated = inflate(chart, self._w.safe_distance_m)
-        xmin, ymin, xmax, ymax = chart.bounds_xy
-        margin = 2.0 * self._w.safe_distance_m
-        lo, hi = self.world.route_length_range_m
-        last_error = None
-        for _ in range(max_tries):
-            start = np.array(
-                [
-                    self.random.uniform(xmin + margin, xmax - margin),
-                    self.random.uniform(ymin + margin, ymax - margin),
-                ]
-            )
-            bearing = self.random.uniform(0.0, 2.0 * math.pi)
-            dist = self.random.uniform(lo, hi)
-            goal = start + dist * np.array([math.sin(bearing), math.cos(bearing)])
-            if not (
-                xmin + margin <= goal[0] <= xmax - margin
-                and ymin + margin <= goal[1] <= ymax - margin
-            ):
-                continue
-            # Both ends at least the safe distance from land, walls and charted hazards: a
-            # start beside a cylinder is a collision the agent never had a chance to avoid.
-            if not (self._clear_of_hazards(start) and self._clear_of_hazards(goal)):
-                continue
-            try:
-                route = plan(chart, start, goal, inflated=self._inflated)
-            except PlanningError as exc:  # start/goal in the inflated zone, or no route
-                last_error = exc
-                continue
-            fresh = own_plan(start, route.waypoints)
-            self.world.own.start_xy = fresh.start_xy
-            self.world.own.heading = fresh.heading
-            self.world.own.waypoints = fresh.waypoints
-            return
-        raise RuntimeError(
-            f"could not sample a navigable route on chart {chart.name!r} in {max_tries} tries "
-            f"(last planner error: {last_error})"
-        )
-
-    def _clear_of_hazards(self, xy) -> bool:
-        """Whether world point ``xy`` lies outside the chart's safe-distance inflation."""
-        chart = self.world.chart
-        row, col = chart.cell_of(float(xy[0]), float(xy[1]))
-        ny, nx = self._inflated.shape
-        return 0 <= row < ny and 0 <= col < nx and not self._inflated[row, col]
-
-    def _place_unknown_obstacles(self, physics):
-        """Random cylinders near the route, unknown to A*: the paper's generalisation test."""
-        lo, hi = self.config.unknown_obstacles
-        n_slots = self.world.unknown_slots
-        n = min(int(self.random.randint(lo, hi + 1)) if hi > 0 else 0, n_slots)
-        route = self.world.own.waypoints
-        seg = np.diff(route, axis=0)
-        seg_len = np.linalg.norm(seg, axis=1)
-        total = float(seg_len.sum())
-        rmin, rmax = self.config.unknown_obstacle_radius_m
-        keep_clear = self._keep_clear_m()  # not on top of the start or the goal
-        placed = []
-        attempts = 0
-        while len(placed) < n and attempts < 200 * max(n, 1):
-            attempts += 1
-            s = self.random.uniform(keep_clear, max(keep_clear, total - keep_clear))
-            k = int(np.searchsorted(np.cumsum(seg_len), s))
-            k = min(k, len(seg) - 1)
-            along = s - (np.cumsum(seg_len)[k] - seg_len[k])
-            direction = seg[k] / max(seg_len[k], 1e-9)
-            normal = np.array([-direction[1], direction[0]])
-            offset = self.random.uniform(-1.0, 1.0) * self.config.unknown_obstacle_offset_m
-            xy = route[k] + direction * along + normal * offset
-            r = self.random.uniform(rmin, rmax)
-            if not self._obstacle_fits(xy, r, placed):
-                continue
-            placed.append((xy[0], xy[1], r))
-        for i in range(n_slots):
+    def _place_unknown_obstacles(self, physics, placed: np.ndarray):
+        """Put this episode's unknown cylinders in their slots; park the unused slots."""
+        rmin = self.config.unknown_obstacle_radius_m[0]
+        for i in range(self.world.unknown_slots):
             name = f"{UNKNOWN_PREFIX}{i:02d}"
             if i < len(placed):
                 x, y, r = placed[i]
             else:
                 (x, y), r = PARKED_XY_M, rmin
             physics.place_cylinder(name, x, y, r)
-        self._unknown_xyr = np.array(placed, dtype=float).reshape(-1, 3)
+        self._unknown_xyr = np.asarray(placed, dtype=float).reshape(-1, 3)
 
-    def _place_traffic(self, physics):
-        """Draw this episode's random target ships (``TaskConfig.traffic``) on encounter
-        geometries timed to meet the own ship on its route; park the unused slots.
-
-        Nothing is drawn from the task's RandomState when the world has no traffic slots,
-        so tasks without traffic replay exactly as before."""
+    def _place_traffic(self, physics, ships):
+        """Sail this episode's drawn target ships from the traffic slots; park the rest."""
         slots = self.world.targets[len(self.world.targets) - self.world.traffic_slots :]
-        self._traffic = []
+        self._traffic = [t.spec for t in ships]
         if not slots:
             return
         from smasv_mj.traffic import ConstantCourse, LateTurn, RuleFollowing
-        from smasv_mj.traffic.encounters import BEHAVIOURS, EncounterError, sample_encounter
+        from smasv_mj.traffic.encounters import BEHAVIOURS
 
-        cfg = self.config
-        lo, hi = cfg.traffic
-        n = int(self.random.randint(lo, hi + 1))
-        own = self.world.own
-        kinds = cfg.traffic_kinds
-        chart = self.world.chart
-        meet_s = None
-        specs = []
-        for _ in range(n):
-            for _attempt in range(len(kinds) + 2):
-                kind = kinds[int(self.random.randint(len(kinds)))]
-                try:
-                    spec = sample_encounter(
-                        self.random,
-                        kind,
-                        own.waypoints,
-                        own.speed,
-                        navigable=chart.navigable_xy,
-                        meet_s_m=meet_s,
-                        speed_range_ms=cfg.traffic_speed_range_ms,
-                        behaviour_weights=cfg.traffic_behaviours,
-                        min_start_range_m=2.0 * self._w.safe_distance_m,
-                        max_tries=60,
-                    )
-                except EncounterError:
-                    continue
-                specs.append(spec)
-                break
-            if specs and meet_s is None:
-                # Further ships meet near the first one: multi-ship encounters, duties that
-                # may conflict (e.g. give way to one while standing on for another).
-                s0 = spec.meet_time_s * own.speed
-                meet_s = s0 + self.random.uniform(-1.0, 1.0) * self._w.safe_distance_m
         parked_x, parked_y = PARKED_SHIP_XY_M
         for k, plan in enumerate(slots):
-            if k < len(specs):
-                spec = specs[k]
-                st = spec.start
-                start = (st.east, st.north)
-                end = (
-                    st.east + 2.0 * (spec.meet_xy[0] - st.east),
-                    st.north + 2.0 * (spec.meet_xy[1] - st.north),
-                )
-                base = ConstantCourse(st.heading)
-                if spec.behaviour == BEHAVIOURS[1]:
-                    behaviour = RuleFollowing(base, safe_distance_m=self._w.safe_distance_m)
-                elif spec.behaviour == BEHAVIOURS[2]:
-                    trigger = self.random.uniform(0.6, 1.2) * 2.0 * self._w.safe_distance_m
-                    behaviour = LateTurn(base, trigger_range_m=trigger)
-                else:
-                    behaviour = base
-                plan.start_xy, plan.heading, plan.speed = start, st.heading, st.speed
-                plan.waypoints = np.array([start, end], dtype=float)
-                plan.behaviour = behaviour
-                physics.set_ship_state(plan.name, start[0], start[1], st.heading, st.speed)
-                self._outcome[plan.name] = "sailing"
-            else:
-                x = parked_x + 1000.0 * (k + 20)
-                physics.set_ship_state(plan.name, x, parked_y, 0.0, 0.0)
+            if k >= len(ships):
+                physics.set_ship_state(plan.name, parked_x + 1000.0 * (k + 20), parked_y, 0.0, 0.0)
                 self._outcome[plan.name] = PARKED
-        self._traffic = specs
+                continue
+            spec = ships[k].spec
+            st = spec.start
+            start = (st.east, st.north)
+            end = (
+                st.east + 2.0 * (spec.meet_xy[0] - st.east),
+                st.north + 2.0 * (spec.meet_xy[1] - st.north),
+            )
+            base = ConstantCourse(st.heading)
+            if spec.behaviour == BEHAVIOURS[1]:
+                behaviour = RuleFollowing(base, safe_distance_m=self._w.safe_distance_m)
+            elif spec.behaviour == BEHAVIOURS[2]:
+                behaviour = LateTurn(base, trigger_range_m=ships[k].trigger_range_m)
+            else:
+                behaviour = base
+            plan.start_xy, plan.heading, plan.speed = start, st.heading, st.speed
+            plan.waypoints = np.array([start, end], dtype=float)
+            plan.behaviour = behaviour
+            physics.set_ship_state(plan.name, start[0], start[1], st.heading, st.speed)
+            self._outcome[plan.name] = "sailing"
 
     @property
     def traffic(self) -> list:
         """This episode's random target ships as drawn (``traffic.encounters.EncounterSpec``)."""
         return list(self._traffic)
-
-    def _keep_clear_m(self) -> float:
-        """Clearance of an unknown obstacle's edge from the start and the goal: the safe
-        distance S1 (0.5 nm). The ship then meets it at least S1 out, inside radar range, with
-        room for a turn (tactical diameter ~0.3 nm); and the goal circle stays open. Three S1
-        (2.8 km) left no room on the shorter 2-5 nm training routes: a third of env_train
-        episodes had no unknown obstacle at all."""
-        return self._w.safe_distance_m
-
-    def _obstacle_fits(self, xy, r, placed) -> bool:
-        chart = self.world.chart
-        start = np.asarray(self.world.own.start_xy)
-        goal = self.world.own.waypoints[-1]
-        clear = self._keep_clear_m()
-        if np.hypot(*(xy - start)) < clear + r or np.hypot(*(xy - goal)) < clear + r:
-            return False
-        if not chart.navigable_xy(float(xy[0]), float(xy[1])):
-            return False
-        for x, y, rr in placed:
-            if math.hypot(xy[0] - x, xy[1] - y) < r + rr + 4 * SHIP_LENGTH_M:
-                return False
-        return True
 
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics):

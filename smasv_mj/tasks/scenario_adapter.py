@@ -37,7 +37,7 @@ def _leg_to_edge(chart, start_xy, heading) -> np.ndarray:
 
 def target_plans(scenario, chart) -> list[ShipPlan]:
     """One :class:`ShipPlan` per scenario target ship, with its behaviour (None = policy)."""
-    from smasv_mj.tasks.worlds import plan
+    from smasv_mj.planning import plan_route as plan
     from smasv_mj.traffic import make_behaviour
 
     plans = []

@@ -64,3 +64,15 @@ class World:
     @property
     def ships(self) -> list[ShipPlan]:
         return [self.own, *self.targets]
+
+    def apply_layout(self, layout) -> None:
+        """Take an episode's own-ship route (``tasks.layout.EpisodeLayout``): start, the
+        route's initial heading (the drawn start-heading perturbation is the physics'), and
+        the waypoints."""
+        from smasv_mj.tasks.worlds import own_plan
+
+        if self.random_routes:
+            fresh = own_plan(layout.own_start_xy, layout.own_waypoints)
+            self.own.start_xy = fresh.start_xy
+            self.own.heading = fresh.heading
+            self.own.waypoints = fresh.waypoints
