@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.cli import command_line
 from smasv_mj.hydro import HullParameters, imo, paper_hull
 from smasv_mj.scene.hull import single_hull_scene_xml
 from smasv_mj.units import deg_to_rad, ms_to_kn, rad_to_deg
@@ -48,7 +49,6 @@ def make_physics(params: HullParameters | None = None, dt_s: float = DEFAULT_DT_
     controller is switched off (``speed_gain_per_s = 0``), so the thrust stays at the steady
     thrust of the approach speed and the ship loses speed in the turn as on a real trial.
     """
-    from smasv_mj.hydro import paper_hull
     from smasv_mj.sim import ShipPhysics
 
     physics = ShipPhysics.from_xml_string(
@@ -88,6 +88,16 @@ def simulate(
     return track
 
 
+def _constant_rudder_trial(
+    params, rudder_deg, dt_s, duration_s, heading_rad, physics
+) -> tuple[HullParameters, np.ndarray]:
+    """(hull parameters, track) of a trial that holds ``rudder_deg`` from the execute on."""
+    physics = physics or make_physics(params, dt_s)
+    cmd = deg_to_rad(rudder_deg)
+    track = simulate(physics, lambda t, dpsi, delta: cmd, duration_s, heading_rad)
+    return physics.hull_parameters("own"), track
+
+
 def turning_circle(
     params: HullParameters | None = None,
     rudder_deg: float = 35.0,
@@ -98,10 +108,7 @@ def turning_circle(
     physics=None,
 ) -> Trial:
     """Turning circle with ``rudder_deg`` (+ starboard, - port)."""
-    physics = physics or make_physics(params, dt_s)
-    p = physics.hull_parameters("own")
-    cmd = deg_to_rad(rudder_deg)
-    tr = simulate(physics, lambda t, dpsi, d: cmd, duration_s, heading_rad)
+    p, tr = _constant_rudder_trial(params, rudder_deg, dt_s, duration_s, heading_rad, physics)
     figs = imo.turning_figures(tr[:, :5], p.length_m)
     figs["steady_speed_kn"] = ms_to_kn(float(np.mean(tr[-200:, 5])))
     figs["speed_loss_pct"] = 100.0 * (1.0 - float(np.mean(tr[-200:, 5])) / p.service_speed_ms)
@@ -155,10 +162,7 @@ def initial_turning(
     physics=None,
 ) -> Trial:
     """Initial turning: 10 deg rudder, distance run until the heading changed 10 deg."""
-    physics = physics or make_physics(params, dt_s)
-    p = physics.hull_parameters("own")
-    cmd = deg_to_rad(rudder_deg)
-    tr = simulate(physics, lambda t, dpsi, d: cmd, duration_s, heading_rad)
+    p, tr = _constant_rudder_trial(params, rudder_deg, dt_s, duration_s, heading_rad, physics)
     return Trial("initial-turning", p, imo.initial_turning_figures(tr[:, :5], p.length_m), tr)
 
 
@@ -180,13 +184,25 @@ def track_samples(track: np.ndarray, every_s: float = 1.0) -> list[list[float]]:
     ]
 
 
-def plot_track(trials: list[Trial], path: Path, title: str) -> Path:
-    """Write a track plot (east right, north up, equal axes) to ``path``."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    _pyplot().close(fig)
+    return path
+
+
+def plot_track(trials: list[Trial], path: Path, title: str) -> Path:
+    """Write a track plot (east right, north up, equal axes) to ``path``."""
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 6.4), dpi=100)
     for tr in trials:
         t = tr.track
@@ -198,18 +214,11 @@ def plot_track(trials: list[Trial], path: Path, title: str) -> Path:
     ax.set_title(title, fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _heading_plot(trial: Trial, path: Path, title: str) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     t = trial.track
     fig, (ax0, ax1) = plt.subplots(
         1, 2, figsize=(10.0, 5.0), dpi=100, gridspec_kw={"width_ratios": [1, 2]}
@@ -227,10 +236,7 @@ def _heading_plot(trial: Trial, path: Path, title: str) -> Path:
     ax1.grid(True, alpha=0.3)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _report(kind: str, trials: list[Trial], figures: dict, args) -> int:
@@ -283,6 +289,7 @@ def _report(kind: str, trials: list[Trial], figures: dict, args) -> int:
     return 0
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m smasv_mj.maneuver", description=__doc__.splitlines()[0]

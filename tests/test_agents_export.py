@@ -65,23 +65,6 @@ def test_the_card_states_the_evaluation_conditions_of_the_task():
     assert task_conditions(make_env("gym:Pendulum-v1", seed=0)) == "a gymnasium environment"
 
 
-def test_the_evaluation_measures_the_closest_approach_to_cylinders():
-    from smasv_mj.agents.envs import make_env
-    from smasv_mj.agents.export import _clearance_m, _cylinders
-
-    env = make_env("env_train_fixed", seed=0)
-    env.reset(seed=5)
-    cylinders = _cylinders(env)
-    task = env.unwrapped.dm_env.task
-    assert len(cylinders) == 9 + len(task.unknown_obstacles) and len(task.unknown_obstacles) >= 1
-    ox, oy, r = task.unknown_obstacles[0]
-    physics = env.unwrapped.dm_env.physics
-    physics.set_ship_state("own", ox, oy - r - 250.0, 0.0, physics.speed("own"))
-    # the unknown obstacle is 250 m off; in this seeded episode nothing else is nearer
-    assert _clearance_m(env, cylinders) == pytest.approx(250.0, abs=1e-6)
-    assert _clearance_m(env, cylinders[:0]) == float("inf")
-
-
 def test_every_evaluation_keeps_a_snapshot_and_export_ships_the_chosen_one(tmp_path):
     trainer = _trained(tmp_path, total_steps=300, eval_every=100, eval_episodes=1, seed=2)
     snaps = sorted((tmp_path / "run" / "snapshots").glob("policy_*.pt"))

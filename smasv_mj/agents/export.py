@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
@@ -36,6 +36,7 @@ from smasv_mj.agents.run_folder import (
 )
 from smasv_mj.agents.runner import episode_seed, load_checkpoint
 from smasv_mj.cli import command_line
+from smasv_mj.evaluation.episode import run_episode
 
 EXPORT_STREAM = 2  # episode-seed stream: not training (0), not in-training evaluation (1)
 VALIDATION_STREAM = 3  # for choosing among checkpoints, kept apart from the held-out stream
@@ -59,21 +60,6 @@ def task_conditions(env) -> str:
     )
 
 
-def _cylinders(env) -> np.ndarray | None:
-    """Every cylinder of the episode (``Navigation.cylinders``), or None for an env that is
-    not one of ours."""
-    task = getattr(getattr(env.unwrapped, "dm_env", None), "task", None)
-    return None if task is None else task.cylinders
-
-
-def _clearance_m(env, cylinders: np.ndarray) -> float:
-    """Hull centre to the nearest cylinder's edge, m (inf without cylinders)."""
-    if not len(cylinders):
-        return float("inf")
-    x, y = env.unwrapped.dm_env.physics.position_xy("own")
-    return float(np.min(np.hypot(cylinders[:, 0] - x, cylinders[:, 1] - y) - cylinders[:, 2]))
-
-
 def evaluate_policy(
     policy: Policy,
     task: str,
@@ -88,39 +74,27 @@ def evaluate_policy(
     episode ``i`` is seeded ``episode_seed(seed, i, stream)``. ``stats["per_episode"]`` lists
     every episode's outcome."""
     env = make_env(task, seed=seed, **(task_options or {}))
-    rows = []
+    rows, safe_distance_m = [], None
     for i in range(episodes):
         ep_seed = episode_seed(seed, i, stream=stream)
-        obs, _ = env.reset(seed=ep_seed)
-        cylinders = _cylinders(env)
-        total, n, done, info, closest = 0.0, 0, False, {}, float("inf")
-        change, last = 0.0, None
-        while not done:
-            action = np.asarray(policy(obs), dtype=float)
-            if last is not None:
-                change += float(np.abs(action - last).sum()) / 2.0  # fraction of [-1, 1]
-            last = action
-            obs, r, term, trunc, info = env.step(action)
-            total += float(r)
-            n += 1
-            done = term or trunc
-            if cylinders is not None:
-                closest = min(closest, _clearance_m(env, cylinders))
+        rec = run_episode(env, policy, seed=ep_seed)
         rows.append(
             episode_row(
                 i,
                 ep_seed,
-                success=bool(info.get("success", False)),
-                collision=bool(info.get("collision", False)),
-                steps=n,
-                episode_return=total,
-                closest_m=closest,
-                command_change=change / max(n - 1, 1),
+                success=rec.success,
+                collision=rec.collision,
+                steps=rec.steps,
+                episode_return=rec.episode_return,
+                closest_m=rec.closest_cylinder_m,
+                command_change=rec.command_change,
             )
         )
-    task_obj = getattr(getattr(env.unwrapped, "dm_env", None), "task", None)
-    s1 = None if task_obj is None else task_obj.config.reward.safe_distance_m
-    return summarize(rows, stream=stream, conditions=task_conditions(env), safe_distance_m=s1)
+        if math.isfinite(rec.safe_distance_m):
+            safe_distance_m = rec.safe_distance_m
+    return summarize(
+        rows, stream=stream, conditions=task_conditions(env), safe_distance_m=safe_distance_m
+    )
 
 
 def _timed_evaluation(json_path: Path | None, source: dict, *args) -> tuple[dict, list, float]:

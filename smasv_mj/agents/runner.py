@@ -165,7 +165,7 @@ class Trainer:
         self.command = command
         self.device = resolve_device(run.device)
         # 256-wide layers stop scaling beyond a few threads, and more threads only add
-        # contention on a shared machine (STACK-NOTES: 2 busy threads can collapse).
+        # contention on a shared machine (two busy threads on two shared cores can collapse).
         torch.set_num_threads(run.torch_threads or min(torch.get_num_threads(), 4))
         agent_cls, _ = ALGOS[run.algo]
         try:
@@ -290,23 +290,36 @@ class Trainer:
         _truncate_csv(self.run_dir / "eval.csv", "global_step", self.global_step + 1)
 
     # --- evaluation -------------------------------------------------------------------------
-    def evaluate(self, stop: _Stop | None = None) -> dict[str, float] | None:
-        """Deterministic episodes on the evaluation seeds; None if a stop signal came."""
+    eval_stream = 1
+    """Episode-seed stream of the evaluations (its environment is built with seed + stream)."""
+
+    def evaluate(
+        self, stop: _Stop | None = None, episodes: int | None = None
+    ) -> dict[str, float] | None:
+        """``episodes`` (default ``eval_episodes``) deterministic episodes on the evaluation
+        seeds, through the one rollout (``smasv_mj.evaluation.episode.run_episode``); None if
+        a stop signal came."""
+        from smasv_mj.evaluation.episode import run_episode
+
         if self.eval_env is None:
-            self.eval_env = make_env(self.run.task, seed=self.run.seed + 1, **self.run.task_options)
+            self.eval_env = make_env(
+                self.run.task, seed=self.run.seed + self.eval_stream, **self.run.task_options
+            )
+
+        def check_stop(k, env):
+            if stop is not None and stop.reason:
+                raise _Stopped
+
         returns, success, collision = [], [], []
-        for i in range(self.run.eval_episodes):
-            obs, _ = self.eval_env.reset(seed=episode_seed(self.run.seed, i, stream=1))
-            total, done, info = 0.0, False, {}
-            while not done:
-                if stop is not None and stop.reason:
-                    return None
-                obs, r, term, trunc, info = self.eval_env.step(self.agent.act(obs))
-                total += float(r)
-                done = term or trunc
-            returns.append(total)
-            success.append(float(bool(info.get("success", False))))
-            collision.append(float(bool(info.get("collision", False))))
+        for i in range(episodes or self.run.eval_episodes):
+            seed = episode_seed(self.run.seed, i, stream=self.eval_stream)
+            try:
+                rec = run_episode(self.eval_env, self.agent.act, seed=seed, on_step=check_stop)
+            except _Stopped:
+                return None
+            returns.append(_sum_in_order(rec.reward[1:]))
+            success.append(float(rec.success))
+            collision.append(float(rec.collision))
         return {
             "eval/episodic_return": float(np.mean(returns)),
             "eval/episodic_return_std": float(np.std(returns)),
@@ -532,6 +545,18 @@ class _SessionLogs:
         self.writer.close()
         self.episodes.close()
         self.evals.close()
+
+
+class _Stopped(Exception):
+    """A stop signal came during an evaluation episode."""
+
+
+def _sum_in_order(rewards) -> float:
+    """Rewards added one by one, first to last: the returns logged since the first runs."""
+    total = 0.0
+    for r in rewards.tolist():
+        total += r
+    return total
 
 
 def _mean(xs) -> float:

@@ -6,6 +6,8 @@ import argparse
 import importlib
 import sys
 
+from smasv_mj.cli import command_line
+
 BENCHMARKS = {
     "physics": "hull scene steps/s with the Fossen callback vs without hydrodynamics",
     "astar": "our A* vs pyastar2d on 1000^2 and 4000^2 grids",
@@ -18,7 +20,9 @@ BENCHMARKS = {
 }
 
 
+@command_line
 def main(argv: list[str] | None = None) -> int:
+    """Run one benchmark; a bad option or file is one ``error:`` line and exit status 2."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(prog="python -m smasv_mj.bench", description=__doc__)
     sub = parser.add_subparsers(dest="name", required=True)

@@ -23,12 +23,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
+
+from smasv_mj.inputs import InputError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -92,8 +93,7 @@ def _alone_rate(task: str, updates: int, threads: int) -> float:
 
 def main(args: argparse.Namespace) -> int:
     if args.collectors < 1 or args.updates < 2 or args.warmup_steps < 256:
-        print("error: --collectors >= 1, --updates >= 2, --warmup-steps >= 256", file=sys.stderr)
-        return 2
+        raise InputError("--collectors >= 1, --updates >= 2, --warmup-steps >= 256")
     load0 = os.getloadavg()[0]
     alone = _alone_rate(args.task, args.updates, args.threads)
     sync = _train_rate(args.task, 0, args.updates, args.warmup_steps, args.threads)

@@ -33,6 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.cli import report
+from smasv_mj.inputs import InputError
+
 VALIDATION_STREAM = 3
 
 
@@ -82,8 +85,7 @@ def _cpu_s() -> float:
 def solve_one(config: str, overrides: dict, run_dir: str, validation: dict) -> dict:
     """Train one (configuration, seed) until the validation target or the budget; the record.
     A module-level function: serially and as a Ray task the same."""
-    from smasv_mj.agents.envs import make_env
-    from smasv_mj.agents.runner import Trainer, episode_seed
+    from smasv_mj.agents.runner import Trainer
     from smasv_mj.train import build_configs
 
     run, algo_cfg = build_configs(Path(config), dict(overrides))
@@ -95,41 +97,27 @@ def solve_one(config: str, overrides: dict, run_dir: str, validation: dict) -> d
     state = {"solved": None, "over_budget": False, "validation_s": 0.0}
 
     class _Solve(Trainer):
-        def evaluate(self, stop=None):
+        eval_stream = VALIDATION_STREAM
+
+        def evaluate(self, stop=None, episodes=None):
             wall = time.perf_counter() - t_start
             if state["solved"] is not None or wall > budget_s:
                 state["over_budget"] = state["solved"] is None
                 self.run.total_steps = self.global_step  # ends the loop
                 return None
-            if self.eval_env is None:
-                self.eval_env = make_env(
-                    self.run.task, seed=self.run.seed + VALIDATION_STREAM, **self.run.task_options
-                )
             t0 = time.perf_counter()
-            returns, success, collision = [], [], []
-            for i in range(validation["episodes"]):
-                obs, _ = self.eval_env.reset(
-                    seed=episode_seed(self.run.seed, i, stream=VALIDATION_STREAM)
-                )
-                total, done, info = 0.0, False, {}
-                while not done:
-                    if stop is not None and stop.reason:
-                        return None
-                    obs, r, term, trunc, info = self.eval_env.step(self.agent.act(obs))
-                    total += float(r)
-                    done = term or trunc
-                returns.append(total)
-                success.append(float(bool(info.get("success", False))))
-                collision.append(float(bool(info.get("collision", False))))
+            stats = super().evaluate(stop, episodes=validation["episodes"])
+            if stats is None:
+                return None
             dt = time.perf_counter() - t0
             state["validation_s"] += dt
-            rate = float(np.mean(success))
+            rate = stats["eval/success_rate"]
             checks.append(
                 {
                     "global_step": self.global_step,
                     "episodes": self.episodes,
                     "success": rate,
-                    "collision": float(np.mean(collision)),
+                    "collision": stats["eval/collision_rate"],
                     "wall_s": time.perf_counter() - t_start,
                     "validation_s": dt,
                 }
@@ -137,12 +125,7 @@ def solve_one(config: str, overrides: dict, run_dir: str, validation: dict) -> d
             if rate >= validation["target"]:
                 state["solved"] = checks[-1]
                 self.run.total_steps = self.global_step
-            return {
-                "eval/episodic_return": float(np.mean(returns)),
-                "eval/episodic_return_std": float(np.std(returns)),
-                "eval/success_rate": rate,
-                "eval/collision_rate": float(np.mean(collision)),
-            }
+            return stats
 
     trainer = _Solve(run, algo_cfg, Path(run_dir), command=validation["command"])
     code = trainer.train()
@@ -179,23 +162,17 @@ def _fmt_min(s) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    from smasv_mj.agents.common import ConfigError
     from smasv_mj.parallel import RayUnavailable, map_runs
     from smasv_mj.train import build_configs
 
     if args.seeds < 1 or args.validation_episodes < 1 or args.check_every < 1:
-        print(
-            "error: --seeds, --validation-episodes and --check-every must be >= 1", file=sys.stderr
-        )
-        return 2
+        raise InputError("--seeds, --validation-episodes and --check-every must be >= 1")
     if not (0 < args.target <= 1) or args.budget_min <= 0 or args.max_steps < 1:
-        print("error: --target in (0, 1], --budget-min > 0, --max-steps >= 1", file=sys.stderr)
-        return 2
+        raise InputError("--target in (0, 1], --budget-min > 0, --max-steps >= 1")
     configs = [args.config, *args.candidate]
     for c in configs:
         if not c.is_file():
-            print(f"error: {c}: no such configuration file", file=sys.stderr)
-            return 2
+            raise InputError(f"{c}: no such configuration file")
     out = args.out or Path("runs") / f"solve_{time.strftime('%Y%m%d-%H%M%S')}"
     validation = {
         "episodes": args.validation_episodes,
@@ -215,11 +192,7 @@ def main(args: argparse.Namespace) -> int:
                 "torch_threads": args.torch_threads,
                 "progress": False,
             }
-            try:
-                build_configs(config, dict(overrides))
-            except ConfigError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
+            build_configs(config, dict(overrides))  # a bad file stops here (exit 2)
             run_dir = (out / f"{k}_{config.stem}__{seed}").resolve()
             jobs.append((str(config.resolve()), overrides, str(run_dir), validation))
     out.mkdir(parents=True, exist_ok=True)
@@ -234,8 +207,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         results = map_runs(solve_one, jobs, ray_address=args.ray)
     except RayUnavailable as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return report(exc)
     (out / "solve.json").write_text(json.dumps(results, indent=1) + "\n")
     print(
         "\n| configuration | seed | reached | wall min | of it training | episodes | steps "

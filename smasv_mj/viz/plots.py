@@ -218,22 +218,22 @@ def plot_track(rec, path, *, size_px=(800, 700), zoom: str = "route") -> Path:
     return _save(fig, path)
 
 
-def plot_rudder(rec, path, *, size_px=(800, 300)) -> Path:
-    """Rudder angle and command over time (Figs. 15/17)."""
+def _time_series(draw, what: str, rec, path, size_px) -> Path:
     fig = _fig(size_px)
     ax = fig.add_axes((0.1, 0.17, 0.86, 0.75))
-    draw_rudder(ax, rec)
-    ax.set_title(f"{rec.task}: rudder", fontsize=10)
+    draw(ax, rec)
+    ax.set_title(f"{rec.task}: {what}", fontsize=10)
     return _save(fig, path)
+
+
+def plot_rudder(rec, path, *, size_px=(800, 300)) -> Path:
+    """Rudder angle and command over time (Figs. 15/17)."""
+    return _time_series(draw_rudder, "rudder", rec, path, size_px)
 
 
 def plot_distances(rec, path, *, size_px=(800, 300)) -> Path:
     """Distance to the nearest obstacle, land and ship over time."""
-    fig = _fig(size_px)
-    ax = fig.add_axes((0.1, 0.17, 0.86, 0.75))
-    draw_distances(ax, rec)
-    ax.set_title(f"{rec.task}: clearance", fontsize=10)
-    return _save(fig, path)
+    return _time_series(draw_distances, "clearance", rec, path, size_px)
 
 
 def plot_episode(rec, path, *, size_px=(1200, 600), zoom: str = "route") -> Path:
