@@ -244,19 +244,10 @@ class Navigation(base.Task):
             physics.set_rudder_command(plan.name, float(command))
 
     def after_step(self, physics):
-        w = self._w
         own_xy = physics.position_xy(OWN_SHIP)
-        # Progress is measured against the target that was active during the step.
-        d_now = float(np.hypot(*(self._target_prev - own_xy)))
-        self._terms["goal"] = rw.goal_term(w, self._d_prev, d_now)
-        psi = physics.heading(OWN_SHIP)
-        self._terms["yaw"] = rw.yaw_term(w, _heading_error(psi, own_xy, self._target_prev), d_now)
         ranges = physics.lidar_ranges(OWN_SHIP)
-        self._terms["obstacle"] = rw.obstacle_term(w, float(ranges.min()))
-        self._terms["colregs"] = self._colregs_reward(physics)
-        gap = float(np.min(ranges - BEAM_HULL_EXTENT_M))
-        self._terms["clearance"] = rw.clearance_term(w, gap)
-
+        # R_c reads the target ships before any of them leaves the scene below.
+        colregs_term = self._colregs_reward(physics)
         for plan in self.world.ships:
             if self._outcome[plan.name] == "sailing":
                 self._advance_waypoint(physics, plan.name)
@@ -267,9 +258,19 @@ class Navigation(base.Task):
                     x, y = PARKED_SHIP_XY_M
                     physics.set_ship_state(plan.name, x + 1000.0 * k, y, plan.heading, 0.0)
         outcome = self._outcome[OWN_SHIP]
-        self._terms["terminal"] = rw.terminal_term(
-            w, reached=outcome == "arrived", collided=outcome not in ("sailing", "arrived")
+        # Progress is measured against the target that was active during the step.
+        d_now = float(np.hypot(*(self._target_prev - own_xy)))
+        step = rw.StepInputs(
+            d_prev_m=self._d_prev,
+            d_now_m=d_now,
+            yaw_error_rad=_heading_error(physics.heading(OWN_SHIP), own_xy, self._target_prev),
+            nearest_return_m=float(ranges.min()),
+            hull_gap_m=float(np.min(ranges - BEAM_HULL_EXTENT_M)),
+            colregs=colregs_term,
+            reached=outcome == "arrived",
+            collided=outcome not in ("sailing", "arrived"),
         )
+        self._terms.update(rw.reward_terms(self._w, step))
 
     def _advance_waypoint(self, physics, name):
         plan = self._plan(name)
@@ -435,7 +436,8 @@ class Navigation(base.Task):
 
     @property
     def reward_terms(self) -> dict[str, float]:
-        """The five terms of the last step's reward (their sum is the reward)."""
+        """The terms of the last step's reward by name (``reward.TERMS``; their sum is the
+        reward)."""
         return dict(self._terms)
 
     @property

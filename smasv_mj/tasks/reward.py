@@ -42,6 +42,7 @@ One term is ours, not the paper's, and off by default (``clearance = 0``):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 from smasv_mj.units import nm_to_m, wrap_to_pi
@@ -92,8 +93,18 @@ class RewardWeights:
             )
 
 
-TERM_NAMES = ("goal", "yaw", "terminal", "obstacle", "colregs", "clearance")
-"""Names of the reward terms: the paper's five in its order, then ours (0 by default)."""
+@dataclass(frozen=True)
+class StepInputs:
+    """What one control step hands the reward: distances in metres, angles in radians."""
+
+    d_prev_m: float  # distance to the active virtual target before the step
+    d_now_m: float  # and after it
+    yaw_error_rad: float  # heading minus the bearing to the virtual target
+    nearest_return_m: float  # shortest lidar range
+    hull_gap_m: float  # smallest range less the hull's extent along its beam
+    colregs: float  # R_c of the step (smasv_mj.tasks.colregs_reward: it keeps per-encounter state)
+    reached: bool  # the final goal was reached
+    collided: bool  # land, obstacle, ship, or off the chart
 
 
 def goal_term(w: RewardWeights, d_prev_m: float, d_now_m: float) -> float:
@@ -130,3 +141,24 @@ def clearance_term(w: RewardWeights, gap_m: float) -> float:
         return 0.0
     x = 1.0 - max(gap_m, 0.0) / w.clearance_distance_m
     return w.clearance * x * x
+
+
+TERMS: tuple[tuple[str, Callable[[RewardWeights, StepInputs], float]], ...] = (
+    ("goal", lambda w, x: goal_term(w, x.d_prev_m, x.d_now_m)),
+    ("yaw", lambda w, x: yaw_term(w, x.yaw_error_rad, x.d_now_m)),
+    ("terminal", lambda w, x: terminal_term(w, reached=x.reached, collided=x.collided)),
+    ("obstacle", lambda w, x: obstacle_term(w, x.nearest_return_m)),
+    ("colregs", lambda w, x: x.colregs),
+    ("clearance", lambda w, x: clearance_term(w, x.hull_gap_m)),
+)
+"""The reward as a table: each term once, by name, as a function of the step's inputs; the
+paper's five in its order, then ours (0 by default). Adding a term is one row here (and a
+weight in :class:`RewardWeights`)."""
+
+TERM_NAMES = tuple(name for name, _ in TERMS)
+"""Names of the reward terms, in :data:`TERMS` order."""
+
+
+def reward_terms(w: RewardWeights, step: StepInputs) -> dict[str, float]:
+    """Every term of :data:`TERMS` for one step; the reward is their sum."""
+    return {name: float(term(w, step)) for name, term in TERMS}
