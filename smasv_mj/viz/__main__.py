@@ -13,7 +13,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from smasv_mj.cli import command_line, report
 
+
+@command_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m smasv_mj.viz",
@@ -34,9 +37,8 @@ def main(argv: list[str] | None = None) -> int:
         out = plot_training_curves(
             args.sources, args.out, window=args.window, size_px=(args.width, args.height)
         )
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"viz: {exc}", file=sys.stderr)
-        return 2
+    except ValueError as exc:  # a source that holds no curve
+        return report(exc)
     print(out)
     return 0
 
