@@ -137,14 +137,18 @@ def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
     meta = policy.meta
     if "seed" not in meta or not meta.get("task"):
         p.error(f"{args.policy}: the policy file records no task and seed to evaluate on")
+    task = args.task or meta["task"]
+    seed = int(meta["seed"]) if args.eval_seed is None else args.eval_seed
+    # Another task than the recorded one gets its own registered defaults, not the file's.
+    options = (meta.get("task_options") or {}) if task == meta["task"] else {}
     stats, per_episode, eval_s = _timed_evaluation(
         args.json,
-        {"policy": str(args.policy)},
+        {"policy": str(args.policy), "task": task, "seed": seed},
         policy,
-        meta["task"],
+        task,
         args.episodes,
-        int(meta["seed"]),
-        meta.get("task_options") or {},
+        seed,
+        options,
         args.seed_stream,
     )
     _print_evaluation(str(args.policy), stats, per_episode, eval_s)
@@ -187,6 +191,17 @@ def main(argv: list[str] | None = None) -> int:
         help="print the evaluation and every episode's outcome; write no policy or card",
     )
     p.add_argument("--json", type=Path, help="also write the evaluation to this JSON file")
+    p.add_argument(
+        "--task",
+        help="with --policy: evaluate on this task instead of the file's (e.g. a traffic "
+        "policy on env_train's held-out episodes)",
+    )
+    p.add_argument(
+        "--eval-seed",
+        type=int,
+        help="with --policy: the run seed the episode seeds derive from (default the file's; "
+        "another policy's seed gives that policy's held-out episodes)",
+    )
     p.add_argument(
         "--note",
         action="append",

@@ -28,7 +28,14 @@ from smasv_mj.agents.networks import DeterministicActor, GaussianActor, Squashed
 
 __all__ = ["CHECKPOINT_FORMAT", "POLICY_FORMAT", "Policy", "load_policy", "PRETRAINED_PATH"]
 
-PRETRAINED_PATH = Path(__file__).resolve().parent / "pretrained" / "sac_env_train.pt"
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+PRETRAINED_FILES = {
+    "pretrained": "sac_env_train_traffic.pt",
+    "pretrained-static": "sac_env_train.pt",
+}
+"""Shipped policies by name: ``pretrained`` is the one trained with traffic (ships and
+obstacles), ``pretrained-static`` the earlier one that never met a ship."""
+PRETRAINED_PATH = PRETRAINED_DIR / PRETRAINED_FILES["pretrained"]
 
 _ACTORS = {
     "squashed_gaussian": SquashedGaussianActor,
@@ -113,8 +120,10 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
         CheckpointNotFoundError: nothing at ``source`` (also a ``FileNotFoundError``).
         CheckpointError: a damaged, inconsistent or non-finite file, naming it.
     """
-    if str(source) == "pretrained":
-        path = PRETRAINED_PATH
+    if str(source) in PRETRAINED_FILES:
+        path = PRETRAINED_DIR / PRETRAINED_FILES[str(source)]
+        if not path.exists() and str(source) == "pretrained":
+            path = PRETRAINED_DIR / PRETRAINED_FILES["pretrained-static"]
         if not path.exists():
             raise CheckpointNotFoundError(
                 f"no pretrained policy at {path}. Train one with "

@@ -9,20 +9,19 @@ task's reward differs), which is what ``SACConfig.actor_delay`` is for.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import torch
 
 from smasv_mj.agents.common import ConfigError
+from smasv_mj.agents.policy import PRETRAINED_DIR, PRETRAINED_FILES
 
-STATIC_POLICY = Path(__file__).parent / "pretrained" / "sac_env_train.pt"
+STATIC_POLICY = PRETRAINED_DIR / PRETRAINED_FILES["pretrained-static"]
 """The shipped static-obstacle policy (env_train, no ships)."""
 
 
-def resolve_policy_source(source: str) -> str | Path:
-    """``pretrained-static`` -> the shipped static policy file; anything else unchanged."""
-    return STATIC_POLICY if source == "pretrained-static" else source
+def resolve_policy_source(source: str) -> str:
+    """A policy source for :func:`smasv_mj.agents.load_policy` (names resolve there)."""
+    return source
 
 
 def _key_sizes(env) -> list[tuple[str, int]]:
