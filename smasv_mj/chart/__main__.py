@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from smasv_mj.cli import command_line
+from smasv_mj.units import m_to_nm
 
 
 def _plan(args):
@@ -76,7 +77,7 @@ def cmd_show(args) -> int:
     ax.set_xlabel("x east [km]")
     ax.set_ylabel("y north [km]")
     ax.set_title(
-        f"{chart.title or chart.name}: {route.length_m / 1852:.1f} nm, "
+        f"{chart.title or chart.name}: {m_to_nm(route.length_m):.1f} nm, "
         f"{len(route.waypoints)} waypoints (not for navigation)",
         fontsize=9,
     )
@@ -105,7 +106,7 @@ def cmd_route(args) -> int:
         }
         print(json.dumps(doc, indent=2))
     else:
-        print(f"{chart.name}: {route.length_m / 1852:.2f} nm, {len(route.waypoints)} waypoints")
+        print(f"{chart.name}: {m_to_nm(route.length_m):.2f} nm, {len(route.waypoints)} waypoints")
         for k, (x, y) in enumerate(route.waypoints):
             ll = (
                 ""

@@ -6,7 +6,7 @@ and for training.
   start and goal; other ships' tracks in their own colours.
 * :func:`plot_rudder` - rudder angle (and command) over time (Figs. 15 and 17).
 * :func:`plot_distances` - distance to the nearest obstacle (cylinder, land) and ship over
-  time, against the safe distance S1 = 0.5 nm.
+  time, against the episode's safe distance S1 (the paper's 0.5 nm).
 * :func:`plot_episode` - the three in one figure (what ``evaluate`` writes per episode).
 * :func:`plot_training_curves` - average return (and success rate) over training (Fig. 12),
   from run folders (TensorBoard event files in ``tb/``, else ``episodes.csv``) or the
