@@ -20,6 +20,7 @@ import hashlib
 import math
 import os
 import struct
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -286,6 +287,12 @@ def load_checkpoint_file(path: str | os.PathLike) -> dict:
     """A verified, checked training checkpoint (``checkpoint.pt``)."""
     ckpt = read_checked(path, "checkpoint")
     check_checkpoint(path, ckpt)
+    if DIGEST_KEY not in ckpt:
+        print(
+            f"note: {path} was written before checkpoints carried a checksum: its content is "
+            "checked, its bytes cannot be verified (the next save adds the checksum)",
+            file=sys.stderr,
+        )
     return ckpt
 
 
