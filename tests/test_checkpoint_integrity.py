@@ -333,3 +333,15 @@ def test_digest_is_what_the_file_holds(run_dir):
     d = torch.load(run_dir / "checkpoint.pt", weights_only=True)
     assert d[DIGEST_KEY] == digest(d)
     assert np.isfinite(d["counters"]["wall_s"])
+
+
+def test_a_checkpoint_from_before_checksums_still_loads_with_a_note(run_dir, capsys):
+    ck = torch.load(run_dir / "checkpoint.pt", weights_only=True)
+    del ck[DIGEST_KEY]
+    torch.save(ck, run_dir / "checkpoint.pt")
+    assert load_checkpoint(run_dir)["counters"]["global_step"] == 120
+    assert "before checkpoints carried a checksum" in capsys.readouterr().err
+    ck["counters"]["global_step"] = -1
+    torch.save(ck, run_dir / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="global_step = -1"):
+        load_checkpoint(run_dir)
