@@ -27,7 +27,9 @@ class _ArrivesWhenSteeringRight(gym.Env):
         self.t += 1
         self.sum += float(action[0])
         done = self.t >= 3
-        info = {"success": done and self.sum > 0}
+        arrived = done and self.sum > 0
+        # What the project's gymnasium adapter reports; the evaluations read the outcome.
+        info = {"success": arrived, "outcome": "arrived" if arrived else "sailing"}
         return np.array([self.t / 3, self.sum / 3], np.float32), float(action[0]), done, False, info
 
 
