@@ -450,3 +450,29 @@ def test_fuzz_actions_through_env_step(env, action):
     if terminated or truncated:
         env.reset(seed=0)
     OUTCOMES["action", "ok"] += 1
+
+
+@pytest.mark.parametrize(
+    "start, needle",
+    [
+        ({"north_m": 0.0, "east_m": 0.0}, "own.start"),  # land: the chart's SW corner is France
+        ({"north_nm": 5000.0, "east_nm": 0.0}, "off the chart"),
+    ],
+)
+def test_scenario_placements_on_a_named_chart_are_checked_on_it(work, start, needle):
+    c = chart.load("dover")
+    x0, y0 = c.origin_xy_m
+    if "north_m" in start:  # a point of land near the south-west corner
+        rows, cols = np.nonzero(c.grid)
+        start = {"north_m": float(y0 + (rows[0] + 0.5) * c.cell_m),
+                 "east_m": float(x0 + (cols[0] + 0.5) * c.cell_m)}  # fmt: skip
+        assert c.land_mask_xy(start["east_m"], start["north_m"])
+    gx, gy = c.default_goal
+    doc = {
+        "chart": "dover",
+        "own": {"start": start, "goal": {"north_m": gy, "east_m": gx}},
+    }
+    path = _write(work, toml_dumps(doc))
+    with pytest.raises(InputError) as info:
+        scenario_chart(load_scenario(path))
+    assert str(path) in str(info.value) and needle in str(info.value), info.value
