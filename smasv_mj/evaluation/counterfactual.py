@@ -8,8 +8,9 @@ compare the own ship's headings at equal times:
 
     dev(t) = wrap(psi_with_targets(t) - psi_without(t))          (starboard positive)
 
-* **first manoeuvre**: the first sample with ``|dev| > MANOEUVRE_THRESHOLD_RAD`` (5 deg, well
-  above the two runs' numerical agreement, far below Rule 8(b)'s "readily apparent" 30 deg);
+* **first manoeuvre**: the first sample with ``|dev| > MANOEUVRE_THRESHOLD_RAD`` (5 deg, far
+  below Rule 8(b)'s "readily apparent" 30 deg; the two runs agree exactly, ``dev = 0``, until
+  the lidar first sees a target: measured on a battery crossing with the shipped policy);
   its *side* is the sign of ``dev`` there (starboard > 0), with its time and the range to
   every target then. None if the two headings never part by more than the threshold.
 * **stand-on hold** (Rule 17(a)(i): the stand-on vessel keeps her course and speed until the
