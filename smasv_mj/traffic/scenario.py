@@ -156,7 +156,7 @@ class _Table:
 
     def err(self, key: str | None, problem: str) -> ScenarioError:
         loc = self.where if key is None else (f"{self.where}.{key}" if self.where else key)
-        return ScenarioError(f"{self.file}: {loc}: {problem}")
+        return ScenarioError(f"{self.file}: {loc}: {problem}" if loc else f"{self.file}: {problem}")
 
     def has(self, key: str) -> bool:
         return key in self.data
@@ -347,7 +347,12 @@ def parse_scenario(
         if bounds is not None and not (
             bounds[0] <= pt[0] <= bounds[1] and bounds[2] <= pt[1] <= bounds[3]
         ):
-            raise t.err(key, f"(north, east) = ({pt[0]:.0f}, {pt[1]:.0f}) m is outside the bounds")
+            raise t.err(
+                key,
+                f"(north, east) = ({pt[0]:.0f}, {pt[1]:.0f}) m is outside the bounds: allowed "
+                f"north {bounds[0]:.0f}..{bounds[1]:.0f} m, "
+                f"east {bounds[2]:.0f}..{bounds[3]:.0f} m",
+            )
 
     # Own ship.
     own_t = top.table("own") if top.has("own") else _Table({}, "own", file)
@@ -456,8 +461,9 @@ def _check_placements(top, own_t, own: OwnShip, targets, obstacles, time_limit) 
                 )
     if time_limit is None:
         return
+    tl_key = next((k for k in ("time_limit_s", "time_limit_min") if top.has(k)), "time_limit")
     if time_limit < MIN_TIME_LIMIT_S:
-        raise top.err("time_limit", f"{time_limit:g} s; allowed at least {MIN_TIME_LIMIT_S:g} s")
+        raise top.err(tl_key, f"{time_limit:g} s; allowed at least {MIN_TIME_LIMIT_S:g} s")
     pts = (start, *own.route)
     to_goal = sum(math.dist(pts[i - 1], pts[i]) for i in range(1, len(pts))) / own.initial.speed
     tcpas = [cpa(own.initial, t.initial)[1] for t in targets]
@@ -465,7 +471,7 @@ def _check_placements(top, own_t, own: OwnShip, targets, obstacles, time_limit) 
     first = to_goal if last_cpa is None else min(to_goal, last_cpa)
     if time_limit < first:
         raise top.err(
-            "time_limit",
+            tl_key,
             f"{time_limit:g} s is too short: own ship needs {to_goal:.0f} s to the goal at "
             f"{own.initial.speed:.2f} m/s"
             + (f" and the last encounter's CPA is at {first:.0f} s" if first < to_goal else "")
