@@ -82,7 +82,11 @@ AREA_KEYS = sorted({*ENV_TRAIN, *GSHHG, "path", "metres_per_pixel", "safety_dept
 def area_docs(draw):
     doc = copy.deepcopy(draw(st.sampled_from([ENV_TRAIN, ENV_TRAIN, ENV_TRAIN, GSHHG])))
     for _ in range(draw(st.integers(1, 3))):
-        op = draw(st.sampled_from(["set", "set", "delete", "obstacle", "place", "scale"]))
+        op = draw(
+            st.sampled_from(
+                ["set", "set", "delete", "obstacle", "place", "scale", "scale", "scale"]
+            )
+        )
         if op == "scale":  # a plausible edit: most stay valid, some push a start onto a cylinder
             key = draw(st.sampled_from(sorted(doc)))
             if isinstance(doc[key], (int, float)) and not isinstance(doc[key], bool):
@@ -278,8 +282,13 @@ def _set(doc, path, value) -> None:
 def scenario_docs(draw):
     doc = copy.deepcopy(draw(st.sampled_from([OPEN_SEA, OPEN_SEA, ON_ENV_TRAIN])))
     for _ in range(draw(st.integers(1, 3))):
-        op = draw(st.sampled_from(["set", "set", "delete", "place"]))
-        if op == "set":
+        op = draw(st.sampled_from(["set", "set", "delete", "place", "scale", "scale"]))
+        if op == "scale":  # a plausible edit of a number: most stay valid
+            path = draw(st.sampled_from(SCENARIO_PATHS))
+            v = _get(doc, path)
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                _set(doc, path, v * draw(st.floats(0.5, 2.0)))
+        elif op == "set":
             _set(doc, draw(st.sampled_from(SCENARIO_PATHS)), draw(nasty))
         elif op == "delete":
             path = draw(st.sampled_from(SCENARIO_PATHS))
@@ -298,6 +307,19 @@ def scenario_docs(draw):
                     doc[table].pop("goal", None)
                 doc[table][key] = value
     return _drop_none(doc)
+
+
+def _get(doc, path):
+    """The value at ``path`` (keys and list indices), or None where there is none."""
+    cur = doc
+    for p in path:
+        if isinstance(cur, dict) and p in cur:
+            cur = cur[p]
+        elif isinstance(cur, list) and isinstance(p, int) and p < len(cur):
+            cur = cur[p]
+        else:
+            return None
+    return cur
 
 
 def _drop_none(x):
@@ -476,3 +498,18 @@ def test_scenario_placements_on_a_named_chart_are_checked_on_it(work, start, nee
     with pytest.raises(InputError) as info:
         scenario_chart(load_scenario(path))
     assert str(path) in str(info.value) and needle in str(info.value), info.value
+
+
+@pytest.mark.parametrize("ext", [".png", ".jpg", ".bmp", ".tiff"])
+def test_image_header_sizes_match_what_opencv_decodes(ext):
+    import cv2
+
+    from smasv_mj.chart.image import image_size
+
+    img = np.zeros((37, 53), np.uint8)
+    img[5:20, 10:30] = 255
+    ok, buf = cv2.imencode(ext, img)
+    assert ok
+    fmt, w, h = image_size(buf.tobytes()[: 1 << 20])
+    assert (w, h) == (53, 37), fmt
+    assert image_size(b"GIF89a" + bytes(20)) is None
