@@ -109,7 +109,7 @@ def test_the_algorithm_names_need_no_torch_and_match_the_algorithms():
     assert agents.ALGO_NAMES == tuple(agents.ALGOS)
 
 
-@pytest.mark.parametrize("module", ["smasv_mj.bench", "smasv_mj.train"])
+@pytest.mark.parametrize("module", ["smasv_mj.bench", "smasv_mj.train", "smasv_mj.agents.export"])
 def test_help_does_not_import_torch(module, tmp_path):
     code = (
         "import runpy, sys\n"

@@ -21,22 +21,58 @@ import sys
 import time
 from pathlib import Path
 
-import torch
-
-from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
-from smasv_mj.agents.envs import make_env
 from smasv_mj.agents.evaluation_stats import episode_row, summarize
-from smasv_mj.agents.model_card import CardInputs, model_card
-from smasv_mj.agents.policy import PRETRAINED_PATH, Policy, policy_meta_from_checkpoint
-from smasv_mj.agents.run_folder import (
-    commands,
-    first_eval_reaching,
-    snapshot_path,
-    snapshot_steps,
-)
-from smasv_mj.agents.runner import episode_seed, load_checkpoint
 from smasv_mj.cli import command_line
-from smasv_mj.evaluation.episode import run_episode
+
+_STACK = (
+    "torch",
+    "CheckpointError",
+    "load_policy_file",
+    "save_checked",
+    "make_env",
+    "CardInputs",
+    "model_card",
+    "PRETRAINED_PATH",
+    "Policy",
+    "policy_meta_from_checkpoint",
+    "commands",
+    "first_eval_reaching",
+    "snapshot_path",
+    "snapshot_steps",
+    "episode_seed",
+    "load_checkpoint",
+    "run_episode",
+)
+
+
+def _load_stack() -> None:
+    """Bind torch, the agents and the task suite on first use: ``--help`` needs none of them."""
+    global torch, CheckpointError, load_policy_file, save_checked, make_env, CardInputs
+    global model_card, PRETRAINED_PATH, Policy, policy_meta_from_checkpoint, commands
+    global first_eval_reaching, snapshot_path, snapshot_steps, episode_seed, load_checkpoint
+    global run_episode
+    import torch
+
+    from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
+    from smasv_mj.agents.envs import make_env
+    from smasv_mj.agents.model_card import CardInputs, model_card
+    from smasv_mj.agents.policy import PRETRAINED_PATH, Policy, policy_meta_from_checkpoint
+    from smasv_mj.agents.run_folder import (
+        commands,
+        first_eval_reaching,
+        snapshot_path,
+        snapshot_steps,
+    )
+    from smasv_mj.agents.runner import episode_seed, load_checkpoint
+    from smasv_mj.evaluation.episode import run_episode
+
+
+def __getattr__(name: str):
+    if name in _STACK:
+        _load_stack()
+        return globals()[name]
+    raise AttributeError(f"module 'smasv_mj.agents.export' has no attribute {name!r}")
+
 
 EXPORT_STREAM = 2  # episode-seed stream: not training (0), not in-training evaluation (1)
 VALIDATION_STREAM = 3  # for choosing among checkpoints, kept apart from the held-out stream
@@ -73,6 +109,7 @@ def evaluate_policy(
     ``task_options`` are the run's (its reward weights change the return, not the outcome);
     episode ``i`` is seeded ``episode_seed(seed, i, stream)``. ``stats["per_episode"]`` lists
     every episode's outcome."""
+    _load_stack()
     env = make_env(task, seed=seed, **(task_options or {}))
     rows, safe_distance_m = [], None
     for i in range(episodes):
@@ -164,7 +201,11 @@ def main(argv: list[str] | None = None) -> int:
         help="instead of RUN_DIR: re-evaluate a shipped policy file ('pretrained' or a path) "
         "on its task and seed, as its card did (with --evaluate-only)",
     )
-    p.add_argument("--out", type=Path, default=PRETRAINED_PATH)
+    p.add_argument(
+        "--out",
+        type=Path,
+        help="policy file to write (default smasv_mj/agents/pretrained/sac_env_train.pt)",
+    )
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--threshold", type=float, default=0.95, help="success rate to report")
     p.add_argument(
@@ -215,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
         help="torch threads (one observation per call: more threads only add overhead)",
     )
     args = p.parse_args(argv)
+    _load_stack()
+    if args.out is None:
+        args.out = PRETRAINED_PATH
     if args.torch_threads < 1:
         p.error("--torch-threads must be >= 1")
     if args.online and args.snapshot is None:
