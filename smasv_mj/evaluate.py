@@ -60,6 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from smasv_mj.cli import command_line, report
+from smasv_mj.units import m_to_nm
 
 COLREG_SCENARIOS = ("env3_colregs", "env4_colregs", "env7_colregs")
 MULTI_SHIP_SCENARIOS = ("multi_ship_3", "multi_ship_4")
@@ -211,7 +212,7 @@ def run_areas(source, areas, episodes, seed, max_steps, fig_dir, log, routes, le
             res["episodes"].append(summ)
             log(
                 f"  {area} seed {s}: {rec.outcome} ({rec.ended_by}) after {rec.steps} steps, "
-                f"A* {rec.route_length_m / 1852:.1f} nm, sailed/A* "
+                f"A* {m_to_nm(rec.route_length_m):.1f} nm, sailed/A* "
                 f"{summ['sailed_over_route']:.3f}, {rec.wall_s:.1f} s"
             )
             if i == 0 and fig_dir is not None:
@@ -528,7 +529,7 @@ def evaluate(args, log=print) -> dict:
     routes_text = (
         "each area's default start, goal and A* route"
         if args.routes == "default"
-        else f"a leg drawn per episode, {leg_range_m[0] / 1852:g}-{leg_range_m[1] / 1852:g} nm "
+        else f"a leg drawn per episode, {m_to_nm(leg_range_m[0]):g}-{m_to_nm(leg_range_m[1]):g} nm "
         "start to goal on water at least the safe distance from land, its A* route "
         "(smasv_mj.evaluation.legs)"
     )

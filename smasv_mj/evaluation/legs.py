@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from smasv_mj.colregs import SAFE_DISTANCE_M
-from smasv_mj.units import nm_to_m
+from smasv_mj.units import m_to_nm, nm_to_m
 
 LEG_RANGE_M = (nm_to_m(10.0), nm_to_m(30.0))
 """Default straight-line start-goal distance of a leg, 10-30 nm."""
@@ -119,7 +119,7 @@ def sample_leg(
             float(np.hypot(*(goal - start))),
         )
     raise LegError(
-        f"no {lo / 1852:.0f}-{hi / 1852:.0f} nm leg on chart {chart.name!r} in {max_tries} "
+        f"no {m_to_nm(lo):.0f}-{m_to_nm(hi):.0f} nm leg on chart {chart.name!r} in {max_tries} "
         f"tries ({last})"
     )
 
@@ -129,8 +129,8 @@ def leg_scenario(area: str, leg: Leg, name: str, speed_kn: float = 12.0) -> dict
     return {
         "name": name,
         "description": (
-            f"Sea-area leg on {area}: {leg.straight_m / 1852:.1f} nm start to goal, "
-            f"A* route {leg.route_length_m / 1852:.1f} nm."
+            f"Sea-area leg on {area}: {m_to_nm(leg.straight_m):.1f} nm start to goal, "
+            f"A* route {m_to_nm(leg.route_length_m):.1f} nm."
         ),
         "chart": area,
         "own": {
