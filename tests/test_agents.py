@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import collections
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ import torch
 from smasv_mj.agents import ALGOS, load_policy
 from smasv_mj.agents.common import ConfigError, config_from_dict
 from smasv_mj.agents.networks import SquashedGaussianActor, StackedCritic
+from smasv_mj.agents.off_policy import OffPolicyConfig
 from smasv_mj.agents.policy import POLICY_FORMAT, Policy
 from smasv_mj.agents.sac import SAC, SACConfig
 
@@ -23,14 +25,15 @@ OBS, ACT = 5, 2
 
 
 def tiny_config(algo: str, **kw):
+    """``algo``'s config with small networks and, for a replay memory or a rollout, small
+    batches (read from the config's fields, so a new algorithm needs no entry here)."""
     _, cls = ALGOS[algo]
-    extra = {
-        "sac": {"learning_starts": 10, "batch_size": 16, "buffer_size": 1000},
-        "ddpg": {"learning_starts": 10, "batch_size": 16, "buffer_size": 1000},
-        "ppo": {"n_steps": 32, "minibatches": 4, "epochs": 2},
-        "ppo-improved": {"n_steps": 32, "minibatches": 4, "epochs": 2},
-        "ac": {},
-    }[algo]
+    names = {f.name for f in dataclasses.fields(cls)}
+    extra = {}
+    if issubclass(cls, OffPolicyConfig):
+        extra = {"learning_starts": 10, "batch_size": 16, "buffer_size": 1000}
+    elif "n_steps" in names:
+        extra = {"n_steps": 32, "minibatches": 4, "epochs": 2}
     return config_from_dict(cls, {**TINY, **extra, **kw}, algo)
 
 
@@ -209,9 +212,10 @@ def test_policy_without_recorded_keys_uses_the_mapping_order():
 def test_pretrained_policy_missing_says_how_to_train(monkeypatch, tmp_path):
     import smasv_mj.agents.policy as pol
 
-    monkeypatch.setattr(pol, "PRETRAINED_PATH", tmp_path / "absent.pt")
-    with pytest.raises(FileNotFoundError, match="python -m smasv_mj.train"):
-        load_policy("pretrained")
+    monkeypatch.setattr(pol, "PRETRAINED_DIR", tmp_path)  # neither shipped file there
+    for name in pol.PRETRAINED_FILES:
+        with pytest.raises(FileNotFoundError, match="python -m smasv_mj.train"):
+            load_policy(name)
 
 
 @pytest.mark.parametrize(

@@ -51,6 +51,10 @@ def train_identity(algo: str, seed: int = 0):
     return agent
 
 
+def test_every_registered_algorithm_has_learning_settings():
+    assert set(SETTINGS) == set(ALGOS), "give a new algorithm its row in SETTINGS"
+
+
 @pytest.mark.parametrize("algo", list(ALGOS))
 def test_every_algorithm_learns_to_repeat_its_observation(algo):
     agent = train_identity(algo)

@@ -45,7 +45,6 @@ class AC(Agent):
     def __init__(self, obs_dim, act_dim, config: ACConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
         c = config
-        torch.manual_seed(seed)
         self.actor = GaussianActor(obs_dim, act_dim, tuple(c.actor_hidden)).to(device)
         self.critic = mlp(obs_dim, tuple(c.critic_hidden), 1).to(device)
         kw = {"momentum": c.rmsprop_momentum}

@@ -31,6 +31,9 @@ class Agent:
         # the environment) never share torch's global generator.
         self.gen = torch.Generator(device=device)
         self.gen.manual_seed(seed)
+        # The networks a subclass builds next draw their initial weights from torch's global
+        # generator: seeded here, they depend on the seed alone.
+        torch.manual_seed(seed)
         self.env_steps = 0  # transitions observed
         self.updates = 0  # gradient updates done
 

@@ -2,8 +2,8 @@
 the common settings and their validation, and Polyak averaging (after Stable-Baselines3's
 ``OffPolicyAlgorithm``).
 
-A subclass builds its networks in ``__init__`` after ``super().__init__`` (which seeds torch's
-global generator with the run's seed first, so the initial weights depend on the seed alone),
+A subclass builds its networks in ``__init__`` after ``super().__init__`` (``Agent`` seeds
+torch's global generator with the run's seed, so the initial weights depend on the seed alone),
 acts after the warm-up in ``_explore`` and learns in ``update(obs, act, rew, next_obs, term)``,
 which returns its losses by name (TensorBoard tags).
 """
@@ -74,7 +74,6 @@ class OffPolicyAgent(Agent):
 
     def __init__(self, obs_dim, act_dim, config: OffPolicyConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
-        torch.manual_seed(seed)
         self.buffer = ReplayBuffer(obs_dim, act_dim, config.buffer_size)
 
     # --- acting -----------------------------------------------------------------------------

@@ -86,7 +86,6 @@ class PPO(Agent):
     def __init__(self, obs_dim, act_dim, config: PPOConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
         c = config
-        torch.manual_seed(seed)
         self.actor = GaussianActor(obs_dim, act_dim, tuple(c.actor_hidden)).to(device)
         self.critic = mlp(obs_dim, tuple(c.critic_hidden), 1).to(device)
         self.params = list(self.actor.parameters()) + list(self.critic.parameters())
