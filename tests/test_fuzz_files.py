@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from fuzz_support import FUZZ, OUTCOMES, byte_damage, corpus_report
+from fuzz_support import FUZZ, OUTCOMES, byte_damage
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -232,14 +232,6 @@ def test_fuzz_checkpoint_files(tmp_path_factory, originals, data):
         OUTCOMES["checkpoint", "refused at resume"] += 1
         return
     OUTCOMES["checkpoint", "ok"] += 1
-
-
-def test_zz_corpus_has_at_least_500_inputs():
-    text, total, complete = corpus_report()
-    print("\n" + text)
-    if not complete:
-        pytest.skip("not every fuzz suite ran in this session: " + text)
-    assert total >= 500, text
 
 
 def test_saved_files_carry_a_digest_of_their_content(run_dir):

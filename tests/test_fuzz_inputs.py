@@ -10,6 +10,7 @@ memory exhaustion fails the test. Inputs are derandomised: the same corpus on ev
 from __future__ import annotations
 
 import copy
+import gc
 import itertools
 import math
 import struct
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzz_support import FUZZ, OUTCOMES, byte_damage, nasty, toml_dumps
+from fuzz_support import FUZZ, OUTCOMES, byte_damage, corpus_report, nasty, toml_dumps
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -446,7 +447,10 @@ def env():
 
     e = task_gym.make("env_train", seed=0)
     e.reset(seed=0)
-    return e
+    yield e
+    e.close()
+    del e
+    gc.collect()  # free the MuJoCo physics now, not in a later test's garbage collection
 
 
 actions = st.one_of(
@@ -513,3 +517,12 @@ def test_image_header_sizes_match_what_opencv_decodes(ext):
     fmt, w, h = image_size(buf.tobytes()[: 1 << 20])
     assert (w, h) == (53, 37), fmt
     assert image_size(b"GIF89a" + bytes(20)) is None
+
+
+def test_zz_corpus_has_at_least_500_inputs():
+    """Runs after both fuzz files (test_fuzz_files sorts first): the whole corpus's size."""
+    text, total, complete = corpus_report()
+    print("\n" + text)
+    if not complete:
+        pytest.skip("not every fuzz suite ran in this session: " + text)
+    assert total >= 500, text
