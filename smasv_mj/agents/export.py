@@ -111,6 +111,8 @@ def evaluate_policy(
     every episode's outcome."""
     _load_stack()
     env = make_env(task, seed=seed, **(task_options or {}))
+    if hasattr(policy, "adapted_to"):
+        policy = policy.adapted_to(env)
     rows, safe_distance_m = [], None
     for i in range(episodes):
         ep_seed = episode_seed(seed, i, stream=stream)

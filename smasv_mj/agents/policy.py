@@ -87,6 +87,32 @@ class Policy:
             )
         return flat
 
+    def adapted_to(self, env):
+        """This policy as a callable on ``env``'s flat observations: when the env flattens
+        more channels than the policy reads (e.g. the ``traffic`` channel for a policy
+        trained without ships), only the policy's keys are passed on, in its order."""
+        keys = getattr(getattr(env, "unwrapped", env), "observation_keys", None)
+        sizes = getattr(getattr(env, "unwrapped", env), "observation_sizes", None)
+        if self.obs_keys is None or keys is None or sizes is None or list(keys) == self.obs_keys:
+            return self
+        offsets, pos = {}, 0
+        for k, n in zip(keys, sizes, strict=True):
+            offsets[k] = (pos, n)
+            pos += n
+        missing = [k for k in self.obs_keys if k not in offsets]
+        if missing:
+            raise KeyError(f"observation lacks key(s) {missing}; policy expects {self.obs_keys}")
+        index = np.concatenate([np.arange(offsets[k][0], sum(offsets[k])) for k in self.obs_keys])
+        policy = self
+
+        class _Adapted:
+            meta = policy.meta
+
+            def __call__(self, obs):
+                return policy(np.asarray(obs, np.float32).ravel()[index])
+
+        return _Adapted()
+
     def __call__(self, obs) -> np.ndarray:
         x = torch.from_numpy(self.flatten(obs)).reshape(1, -1)
         with torch.inference_mode():

@@ -179,6 +179,7 @@ class Chart:
     walled: bool = False
     _filled: np.ndarray | None = field(default=None, repr=False)
     _edge: np.ndarray | None = field(default=None, repr=False)
+    _clearance: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_geometry(
@@ -281,6 +282,26 @@ class Chart:
             x0 + (np.asarray(col, float) + 0.5) * self.cell_m,
             y0 + (np.asarray(row, float) + 0.5) * self.cell_m,
         )
+
+    def land_clearance_m(self, x_m: float, y_m: float) -> float:
+        """A lower bound of the distance from (x, y) to anything :meth:`land_mask_xy` calls
+        land (land, forbidden water, the chart's edge), metres; 0 on or next to it.
+
+        From an exact Euclidean distance transform of the cells that hold land or a boundary,
+        computed once per chart, less the cell-centre slack on both ends (one cell diagonal),
+        so ``land_clearance_m(x, y) > r`` guarantees no land within ``r`` of (x, y)."""
+        if self._clearance is None:
+            blocked = self._filled.astype(bool) | self._edge.astype(bool)
+            free = np.pad(~blocked, 1, constant_values=False).astype(np.uint8)  # edge = land
+            dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            self._clearance = dist[1:-1, 1:-1] * self.cell_m
+        x0, y0 = self.origin_xy_m
+        col = math.floor((x_m - x0) / self.cell_m)
+        row = math.floor((y_m - y0) / self.cell_m)
+        ny, nx = self._clearance.shape
+        if not (0 <= row < ny and 0 <= col < nx):
+            return 0.0
+        return max(0.0, float(self._clearance[row, col]) - math.sqrt(2.0) * self.cell_m)
 
     def land_mask_xy(self, xs, ys) -> np.ndarray:
         """True where (x, y) lies in forbidden water or on land (true geometry, not

@@ -52,6 +52,16 @@ def _lidar_bounds(task, physics):
     return 0.0, physics.lidar_range_m(OWN_SHIP) / task.config.reward.radar_radius_m
 
 
+def _traffic_bounds(task, physics):
+    # per observed ship (Navigation.traffic_observation): present, range / radar radius,
+    # sin/cos bearing, sin/cos heading difference, relative velocity (clipped), DCPA, TCPA
+    from smasv_mj.tasks.navigation import TRAFFIC_SLOTS_OBSERVED
+
+    low = [0.0, 0.0, -1.0, -1.0, -1.0, -1.0, -4.0, -4.0, 0.0, -1.0]
+    high = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 4.0, 4.0, 1.0, 1.0]
+    return low * TRAFFIC_SLOTS_OBSERVED, high * TRAFFIC_SLOTS_OBSERVED
+
+
 CHANNEL_BOUNDS = {
     "relative": {
         # distance / position scale saturated at the cap, sin and cos of the bearing error
@@ -61,6 +71,7 @@ CHANNEL_BOUNDS = {
         # the rudder follows a command clipped to +-1 x the maximum command
         "rudder": lambda task, physics: (-1.0, 1.0),
         # "velocity" (u, v over the service speed, r L / speed) has no a priori bound
+        "traffic": _traffic_bounds,
     },
     "paper": {
         # positions are chart coordinates over a scale: no a priori bound
@@ -139,9 +150,13 @@ class SmasvEnv(gymnasium.Env):
         self.render_mode = render_mode
         spec = self._env.observation_spec()
         self.observation_keys = tuple(spec.keys())
+        self.observation_sizes = tuple(int(np.prod(v.shape)) for v in spec.values())
+        """Numbers per observation key, in the flattened order."""
         low, high = observation_bounds(self._env)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.action_space = spaces.Box(
+            -1.0, 1.0, shape=self._env.action_spec().shape, dtype=np.float32
+        )
         self.max_episode_steps = fixed_episode_steps(self._env)
         """Control steps per episode when the time limit is fixed, else None."""
 

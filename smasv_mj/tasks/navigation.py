@@ -51,6 +51,8 @@ HULL_OUTLINE_BODY_M = (
     (-58.0, -9.0),
 )
 """Points of the 116 m x 18 m hull (forward, starboard) checked against the chart for grounding."""
+HULL_REACH_M = max(math.hypot(f, b) for f, b in HULL_OUTLINE_BODY_M)
+"""Farthest outline point from the body origin, m."""
 
 BEAM_HULL_EXTENT_M = beam_hull_extent_m()
 """(24,) beam origin to the collision box's edge along each beam, m: range minus it = hull gap."""
@@ -209,9 +211,10 @@ class Navigation(base.Task):
         n_act = 2 if self.config.speed_action else 1
         if action.shape != (n_act,):
             raise ValueError(f"action must have shape ({n_act},), got {action.shape}")
-        if not np.all(np.isfinite(action)):
+        a0 = float(action[0])
+        if not (math.isfinite(a0) and (n_act == 1 or math.isfinite(float(action[1])))):
             raise ValueError(f"action must be finite (a rudder command in [-1, 1]); got {action}")
-        command = float(np.clip(action[0], -1.0, 1.0)) * MAX_RUDDER_COMMAND_RAD
+        command = min(1.0, max(-1.0, a0)) * MAX_RUDDER_COMMAND_RAD
         physics.set_rudder_command(OWN_SHIP, command)
         if n_act == 2:
             # Speed: -1 -> MIN_SPEED_COMMAND_FRACTION of the planned speed, +1 -> all of it.
@@ -295,15 +298,18 @@ class Navigation(base.Task):
         (xmin, ymin, xmax, ymax) = chart.bounds_xy
         if not (xmin <= xy[0] <= xmax and ymin <= xy[1] <= ymax):
             return "left_chart"
-        psi = physics.heading(name)
-        c, s = math.cos(psi), math.sin(psi)
-        # body (forward, starboard) -> world (east, north): forward = (sin psi, cos psi),
-        # starboard = (cos psi, -sin psi).
-        pts = np.array(
-            [(xy[0] + f * s + b * c, xy[1] + f * c - b * s) for f, b in HULL_OUTLINE_BODY_M]
-        )
-        if np.any(chart.land_mask_xy(pts[:, 0], pts[:, 1])):
-            return "grounding"
+        # The outline is checked only where land is within the hull's reach: the chart's
+        # clearance is a lower bound, so skipping the check far from land changes nothing.
+        if chart.land_clearance_m(float(xy[0]), float(xy[1])) <= HULL_REACH_M:
+            psi = physics.heading(name)
+            c, s = math.cos(psi), math.sin(psi)
+            # body (forward, starboard) -> world (east, north): forward = (sin psi, cos psi),
+            # starboard = (cos psi, -sin psi).
+            pts = np.array(
+                [(xy[0] + f * s + b * c, xy[1] + f * c - b * s) for f, b in HULL_OUTLINE_BODY_M]
+            )
+            if np.any(chart.land_mask_xy(pts[:, 0], pts[:, 1])):
+                return "grounding"
         if physics.in_contact(name):
             return "collision"
         return "sailing"
