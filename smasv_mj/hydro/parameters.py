@@ -22,6 +22,9 @@ import numpy as np
 
 from smasv_mj.units import KNOT_MS, RHO_SEA_WATER, deg_to_rad, kn_to_ms
 
+LENGTH_M = 116.0
+"""The SMASV's length between perpendiculars L (Cui et al. 2023), m: the one place it is
+written; everything else reads it (or ``paper_hull().length_m``)."""
 KINEMATIC_VISCOSITY_SEA = 1.188e-6
 """Kinematic viscosity of sea water at 15 C (ITTC 2011), m^2/s."""
 
@@ -273,7 +276,7 @@ def paper_hull(
         gyration_radius_ratio: yaw radius of gyration over L, sets ``I_z``.
         rudder_time_constant_s: steering-gear follow-up time constant inside the rate limit.
     """
-    L, B, T, rho = 116.0, 18.0, 5.4, RHO_SEA_WATER
+    L, B, T, rho = LENGTH_M, 18.0, 5.4, RHO_SEA_WATER
     U0 = kn_to_ms(12.0)
     mass = rho * block_coefficient * L * B * T
     inertia = mass * (gyration_radius_ratio * L) ** 2

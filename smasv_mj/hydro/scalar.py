@@ -1,7 +1,8 @@
 """The same right-hand side as :mod:`smasv_mj.hydro.fossen`, in plain-float arithmetic.
 
 numpy's per-call overhead dominates 3x3 algebra: one step of the numpy model costs ~2x a
-MuJoCo step (STACK-NOTES). The MuJoCo callback uses this form; a test holds it equal to the
+MuJoCo step (measured: ~17k steps/s with numpy 3x3 algebra, ~40k with plain floats). The
+Python callback uses this form (the C kernel transcribes it); a test holds it equal to the
 numpy reference to round-off.
 """
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from smasv_mj.hydro.parameters import LENGTH_M
 from smasv_mj.tasks.reward import RewardWeights
 from smasv_mj.traffic.encounters import BEHAVIOURS, ENCOUNTER_KINDS
 from smasv_mj.units import kn_to_ms, nm_to_m
@@ -27,7 +28,7 @@ class TaskConfig:
 
     observation: str = "relative"  # one of OBSERVATION_VARIANTS
     control_timestep_s: float = 2.0  # agent decision interval; whole number of physics steps
-    waypoint_acceptance_m: float = 2.0 * 116.0  # circle of acceptance, ~2 L (Fossen 2021, 12.3)
+    waypoint_acceptance_m: float = 2.0 * LENGTH_M  # circle of acceptance, ~2 L (Fossen 2021, 12.3)
     goal_radius_m: float = nm_to_m(0.1)  # final goal reached inside this radius
     time_limit_factor: float = 2.5  # time limit = factor x (route length / service speed) ...
     time_limit_min_s: float = 600.0  # ... but at least this
@@ -36,7 +37,6 @@ class TaskConfig:
     unknown_obstacle_offset_m: float = 300.0  # max lateral offset from the planned route
     random_start_heading_rad: float = 0.0  # +- uniform perturbation of the initial heading
     position_scale_m: float = nm_to_m(3.5)  # scale of positions in the observation
-    plan_around_hazards: bool = True  # do charted point hazards enter the A* grid?
     # Random traffic (smasv_mj.traffic.encounters): target ships drawn every episode.
     traffic: tuple[int, int] = (0, 0)  # (min, max) target ships per episode
     traffic_kinds: tuple[str, ...] = ENCOUNTER_KINDS  # encounter kinds drawn from

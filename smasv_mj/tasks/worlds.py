@@ -27,12 +27,6 @@ needs for collision avoidance at 0.5 nm. The steering gear's 0.5 s time constant
 stable (dt/T = 0.4 < 2 for explicit Euler). The hull tests use smaller steps for the
 reference comparison."""
 
-CONTROL_TIMESTEP_S = 2.0
-"""Agent decision interval, s (10 physics steps): the ship runs 12 m and the rudder turns at
-most 5 deg per decision; with the paper's gamma 0.99 the effective horizon (~100 decisions,
-200 s, ~1.2 km) spans a full avoidance manoeuvre around an obstacle met at the 0.5 nm safe
-distance. Measured: ~3,700 control steps/s on env_train (python -m smasv_mj.bench env)."""
-
 SERVICE_SPEED_MS = kn_to_ms(12.0)
 """The paper's constant 12 kn."""
 

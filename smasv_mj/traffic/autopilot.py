@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smasv_mj.hydro.parameters import LENGTH_M as HULL_LENGTH_M
 from smasv_mj.units import deg_to_rad, wrap_to_pi
 
-HULL_LENGTH_M = 116.0
 NOMOTO_K = 0.1
 """Design value of Nomoto's gain K, 1/s (see module docstring)."""
 NOMOTO_T = 30.0
