@@ -24,6 +24,7 @@ import numpy as np
 from dm_control.suite import base
 
 from smasv_mj import colregs
+from smasv_mj.inputs import InputError
 from smasv_mj.scene.hull import beam_hull_extent_m
 from smasv_mj.tasks import reward as rw
 from smasv_mj.tasks.colregs_reward import ColregsReward
@@ -210,10 +211,10 @@ class Navigation(base.Task):
         action = np.asarray(action, dtype=float).reshape(-1)
         n_act = 2 if self.config.speed_action else 1
         if action.shape != (n_act,):
-            raise ValueError(f"action must have shape ({n_act},), got {action.shape}")
+            raise InputError(f"action must have shape ({n_act},), got {action.shape}")
         a0 = float(action[0])
         if not (math.isfinite(a0) and (n_act == 1 or math.isfinite(float(action[1])))):
-            raise ValueError(f"action must be finite (a rudder command in [-1, 1]); got {action}")
+            raise InputError(f"action must be finite (a rudder command in [-1, 1]); got {action}")
         command = min(1.0, max(-1.0, a0)) * MAX_RUDDER_COMMAND_RAD
         physics.set_rudder_command(OWN_SHIP, command)
         if n_act == 2:
