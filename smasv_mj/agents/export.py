@@ -174,12 +174,16 @@ def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
         p.error("--policy re-evaluates a policy file: use it with --evaluate-only only")
     policy = load_policy(args.policy)
     meta = policy.meta
-    if "seed" not in meta or not meta.get("task"):
-        p.error(f"{args.policy}: the policy file records no task and seed to evaluate on")
-    task = args.task or meta["task"]
-    seed = int(meta["seed"]) if args.eval_seed is None else args.eval_seed
+    task = args.task or meta.get("task")
+    seed = args.eval_seed if args.eval_seed is not None else meta.get("seed")
+    if not task or seed is None:
+        p.error(
+            f"{args.policy}: the policy file records no task and seed to evaluate on "
+            "(give --task and --eval-seed)"
+        )
+    seed = int(seed)
     # Another task than the recorded one gets its own registered defaults, not the file's.
-    options = (meta.get("task_options") or {}) if task == meta["task"] else {}
+    options = (meta.get("task_options") or {}) if task == meta.get("task") else {}
     stats, per_episode, eval_s = _timed_evaluation(
         args.json,
         {"policy": str(args.policy), "task": task, "seed": seed},
