@@ -157,6 +157,20 @@ def _leg_range_m(spec: str) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------------- section 1
+def _run(source, env, task: str, seed: int, max_steps):
+    """One episode of ``source``'s own-ship controller through the one rollout."""
+    from smasv_mj.evaluation import run_episode
+
+    return run_episode(
+        env,
+        source.make(env, "own"),
+        task=task,
+        seed=seed,
+        policy_label=source.label,
+        max_steps=max_steps,
+    )
+
+
 def _area_env(area: str, seed: int, routes: str, leg_range_m, folder: Path):
     """The episode's environment: the area's default route, or a leg drawn from ``seed``."""
     import smasv_mj
@@ -181,7 +195,6 @@ LEG_UNKNOWN_OBSTACLES = (1, 3)
 
 
 def run_areas(source, areas, episodes, seed, max_steps, fig_dir, log, routes, leg_range_m, folder):
-    from smasv_mj.evaluation import run_episode
 
     hb = half_beam_m()
     out = {}
@@ -193,14 +206,7 @@ def run_areas(source, areas, episodes, seed, max_steps, fig_dir, log, routes, le
 
             def one(s=s, area=area):
                 env = _area_env(area, s, routes, leg_range_m, folder)
-                return run_episode(
-                    env,
-                    source.make(env, "own"),
-                    task=area,
-                    seed=s,
-                    policy_label=source.label,
-                    max_steps=max_steps,
-                )
+                return _run(source, env, area, s, max_steps)
 
             rec = _attempt(res, f"{area} seed {s}", log, one)
             if rec is None:
@@ -259,18 +265,11 @@ def _aggregate(eps: list[dict]) -> dict:
 # --------------------------------------------------------------------------- section 2
 def run_scenarios(source, names, seed, max_steps, fig_dir, log, *, multi: bool, folder) -> dict:
     import smasv_mj
-    from smasv_mj.evaluation import drive_targets_with, run_episode
+    from smasv_mj.evaluation import drive_targets_with
     from smasv_mj.evaluation.counterfactual import read_against_twin, twin_environment
 
     def episode(env, name):
-        return run_episode(
-            env,
-            source.make(env, "own"),
-            task=name,
-            seed=seed,
-            policy_label=source.label,
-            max_steps=max_steps,
-        )
+        return _run(source, env, name, seed, max_steps)
 
     out = {}
     for name in names:

@@ -137,26 +137,20 @@ class EpisodeRecord:
 
     def summary(self) -> dict:
         """Plain numbers for JSON and tables (SI units)."""
-        if OWN not in self.ships:
-            return {
-                "task": self.task,
-                "seed": self.seed,
-                "policy": self.policy,
-                "outcome": self.outcome,
-                "ended_by": self.ended_by,
-                "steps": self.steps,
-                "return": self.episode_return,
-                "wall_s": self.wall_s,
-            }
-        sailed = self.sailed_length_m()
-        route = self.route_length_m
-        return {
+        head = {
             "task": self.task,
             "seed": self.seed,
             "policy": self.policy,
             "outcome": self.outcome,
             "ended_by": self.ended_by,
             "steps": self.steps,
+        }
+        if OWN not in self.ships:
+            return {**head, "return": self.episode_return, "wall_s": self.wall_s}
+        sailed = self.sailed_length_m()
+        route = self.route_length_m
+        return {
+            **head,
             "sim_time_s": float(self.t_s[-1]),
             "time_limit_s": float(self.time_limit_s),
             "route_length_m": route,
