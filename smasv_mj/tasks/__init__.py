@@ -145,16 +145,14 @@ def _register_data_tasks() -> None:
 
 _register_data_tasks()
 ALL_TASKS = tuple(SUITE)
+"""Every registered task name."""
 
 
 def default_options(task_name: str) -> dict:
     """The TaskConfig defaults a registered task adds to ``TaskConfig()`` (a copy)."""
     if task_name not in SUITE:
         raise ValueError(f"unknown task {task_name!r}; known tasks: {', '.join(ALL_TASKS)}")
-    return {
-        k: dict(v) if isinstance(v, dict) else v for k, v in SUITE[task_name].defaults.items()
-    }
-"""Every registered task name."""
+    return {k: dict(v) if isinstance(v, dict) else v for k, v in SUITE[task_name].defaults.items()}
 
 
 def load(
