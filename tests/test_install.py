@@ -97,6 +97,7 @@ def test_the_wheel_works_from_another_folder(tmp_path):
         "smasv_mj/_data/scenarios/env3_colregs.toml",
         "smasv_mj/_data/train/sac_env_train.toml",
         "smasv_mj/agents/pretrained/sac_env_train.pt",
+        "smasv_mj/agents/pretrained/sac_env_train_traffic.pt",
     ):
         assert rel in names, rel
 
