@@ -79,21 +79,9 @@ VALIDATION_STREAM = 3  # for choosing among checkpoints, kept apart from the hel
 
 
 def task_conditions(env) -> str:
-    """What an evaluation episode of ``env`` holds, read from its task (for the card)."""
-    dm = getattr(env.unwrapped, "dm_env", None)
-    task = getattr(dm, "task", None)
-    cfg = getattr(task, "config", None)
-    if cfg is None:
-        return "a gymnasium environment"
-    lo, hi = cfg.unknown_obstacles
-    rlo, rhi = cfg.unknown_obstacle_radius_m
-    world = task.world
-    route = "a random start, goal and A* route" if world.random_routes else "the fixed route"
-    return (
-        f"{route} each episode, {lo}-{hi} unknown cylinders ({rlo:.0f}-{rhi:.0f} m radius, "
-        f"not on the chart) within {cfg.unknown_obstacle_offset_m:.0f} m of the route, "
-        f"observation `{cfg.observation}`"
-    )
+    """What an evaluation episode of ``env`` holds (for the card), from the environment's
+    public ``episode_conditions`` (our tasks' gymnasium adapter)."""
+    return getattr(env.unwrapped, "episode_conditions", None) or "a gymnasium environment"
 
 
 def evaluate_policy(

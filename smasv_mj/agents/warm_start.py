@@ -9,7 +9,6 @@ task's reward differs), which is what ``SACConfig.actor_delay`` is for.
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from smasv_mj.agents.common import ConfigError
@@ -25,8 +24,11 @@ def resolve_policy_source(source: str) -> str:
 
 
 def _key_sizes(env) -> list[tuple[str, int]]:
-    spec = env.unwrapped.dm_env.observation_spec()
-    return [(k, int(np.prod(v.shape))) for k, v in spec.items()]
+    u = env.unwrapped
+    keys, sizes = getattr(u, "observation_keys", None), getattr(u, "observation_sizes", None)
+    if keys is None or sizes is None:
+        raise ConfigError("init_policy needs one of our tasks (its observation keys and sizes)")
+    return list(zip(keys, sizes, strict=True))
 
 
 def warm_start_actor(agent, source: str, env) -> dict:

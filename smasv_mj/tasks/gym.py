@@ -161,6 +161,25 @@ class SmasvEnv(gymnasium.Env):
         """Control steps per episode when the time limit is fixed, else None."""
 
     @property
+    def episode_conditions(self) -> str:
+        """What an episode of this task holds, in words (routes, traffic, unknown obstacles,
+        observation): model cards and reports quote it."""
+        task = self._env.task
+        cfg, world = task.config, task.world
+        route = "a random start, goal and A* route" if world.random_routes else "the fixed route"
+        lo, hi = cfg.unknown_obstacles
+        rlo, rhi = cfg.unknown_obstacle_radius_m
+        traffic = ""
+        if world.traffic_slots:
+            tlo, thi = cfg.traffic
+            traffic = f"{tlo}-{thi} target ships on encounters drawn from Rules 13-17, "
+        return (
+            f"{route} each episode, {traffic}{lo}-{hi} unknown cylinders ({rlo:.0f}-{rhi:.0f} m "
+            f"radius, not on the chart) within {cfg.unknown_obstacle_offset_m:.0f} m of the "
+            f"route, observation `{cfg.observation}`"
+        )
+
+    @property
     def dm_env(self):
         """The wrapped dm_control ``control.Environment``."""
         return self._env
