@@ -38,3 +38,25 @@ def test_a_policy_that_reads_keys_the_task_lacks_is_refused():
     env = make_env("env_train_paper", seed=0)  # no proximity, velocity, rudder channels
     with pytest.raises(ConfigError, match="lacks key"):
         warm_start_actor(_agent(env), "pretrained-static", env)
+
+
+def test_the_behaviour_cloning_term_holds_the_actor_near_its_start():
+    import torch
+
+    torch.manual_seed(0)
+    obs_dim = 6
+    moved = {}
+    for w in (0.0, 1.0):
+        agent = SAC(obs_dim, 1, SACConfig(bc_weight=w, batch_size=32, learning_starts=0), "cpu", 0)
+        start = [p.detach().clone() for p in agent.actor.parameters()]
+        gen = torch.Generator().manual_seed(1)
+        obs = torch.randn(32, obs_dim, generator=gen)
+        act = torch.rand(32, 1, generator=gen) * 2 - 1
+        rew = act[:, 0] * 5.0  # the critic learns that +1 pays: the actor is pulled there
+        for _ in range(150):
+            losses = agent.update(obs, act, rew, obs, torch.zeros(32))
+        assert ("losses/bc" in losses) and (float(losses["losses/bc"]) > 0) == (w > 0)
+        moved[w] = sum(
+            float((p.detach() - q).pow(2).sum()) for p, q in zip(agent.actor.parameters(), start)
+        )
+    assert moved[1.0] < moved[0.0]

@@ -68,6 +68,13 @@ class SACConfig(OffPolicyConfig):
     caps_sigma: float = field(
         0.05, "CAPS spatial noise σ, a fraction of each observation dimension's batch std"
     )
+    bc_weight: float = field(
+        0.0,
+        "weight of a behaviour-cloning term ‖μ(s) − μ₀(s)‖² towards the actor as it was when "
+        "it first learned (a warm start's), scaled by the batch's mean |Q| as in TD3+BC "
+        "(Fujimoto & Gu 2021); 0: off, the paper's SAC. The reference is not checkpointed: a "
+        "resumed run takes the actor it resumes with",
+    )
     actor_delay: int = field(
         0,
         "critic-only updates before the actor and α learn (0: none, the paper's SAC); a "
@@ -80,6 +87,7 @@ class SACConfig(OffPolicyConfig):
             require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
         require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
         require(self.actor_delay >= 0, f"actor_delay must be >= 0, got {self.actor_delay}")
+        require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
@@ -113,6 +121,7 @@ class SAC(OffPolicyAgent):
         self._actor_losses: dict[str, torch.Tensor] | None = None
         self._caps_on = c.caps_temporal > 0 or c.caps_spatial > 0
         self._zero = torch.zeros((), device=device)
+        self.actor_ref = None  # bc_weight's reference actor
         self.actor_avg = None
         if c.actor_ema > 0:
             self.actor_avg = copy.deepcopy(self.actor).requires_grad_(False)
@@ -171,9 +180,20 @@ class SAC(OffPolicyAgent):
         q_pi = self.critic(obs, a).min(0).values
         actor_loss = (alpha * logp - q_pi).mean()
         self.actor_opt.zero_grad(set_to_none=True)
+        bc = self._zero
+        if c.bc_weight > 0:
+            if self.actor_ref is None:  # the actor as it starts to learn
+                self.actor_ref = copy.deepcopy(self.actor).requires_grad_(False)
+            with torch.no_grad():
+                mu_ref = self.actor_ref.deterministic(obs)
+            gap = (self.actor.deterministic(obs) - mu_ref).pow(2).sum(-1).mean()
+            bc = c.bc_weight * q_pi.detach().abs().mean() * gap
         if self._caps_on:
             smoothness = self._smoothness(obs, next_obs)
-            (actor_loss + smoothness).backward()
+            (actor_loss + smoothness + bc).backward()
+        elif c.bc_weight > 0:
+            smoothness = self._zero
+            (actor_loss + bc).backward()
         else:  # the paper's SAC: nothing added on the hot path
             smoothness = self._zero
             actor_loss.backward()
@@ -195,6 +215,7 @@ class SAC(OffPolicyAgent):
             "losses/alpha": alpha_loss.detach(),
             "losses/entropy": -logp.mean(),
             "losses/smoothness": smoothness.detach(),
+            "losses/bc": bc.detach(),
         }
 
     def _smoothness(self, obs: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
