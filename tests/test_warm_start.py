@@ -57,6 +57,7 @@ def test_the_behaviour_cloning_term_holds_the_actor_near_its_start():
             losses = agent.update(obs, act, rew, obs, torch.zeros(32))
         assert ("losses/bc" in losses) and (float(losses["losses/bc"]) > 0) == (w > 0)
         moved[w] = sum(
-            float((p.detach() - q).pow(2).sum()) for p, q in zip(agent.actor.parameters(), start)
+            float((p.detach() - q).pow(2).sum())
+            for p, q in zip(agent.actor.parameters(), start, strict=True)
         )
     assert moved[1.0] < moved[0.0]
