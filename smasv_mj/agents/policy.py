@@ -148,8 +148,6 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
     """
     if str(source) in PRETRAINED_FILES:
         path = PRETRAINED_DIR / PRETRAINED_FILES[str(source)]
-        if not path.exists() and str(source) == "pretrained":
-            path = PRETRAINED_DIR / PRETRAINED_FILES["pretrained-static"]
         if not path.exists():
             raise CheckpointNotFoundError(
                 f"no pretrained policy at {path}. Train one with "

@@ -18,11 +18,6 @@ STATIC_POLICY = PRETRAINED_DIR / PRETRAINED_FILES["pretrained-static"]
 """The shipped static-obstacle policy (env_train, no ships)."""
 
 
-def resolve_policy_source(source: str) -> str:
-    """A policy source for :func:`smasv_mj.agents.load_policy` (names resolve there)."""
-    return source
-
-
 def _key_sizes(env) -> list[tuple[str, int]]:
     u = env.unwrapped
     keys, sizes = getattr(u, "observation_keys", None), getattr(u, "observation_sizes", None)
@@ -36,7 +31,7 @@ def warm_start_actor(agent, source: str, env) -> dict:
     mapped: ``{"copied": [...keys], "zero": [...keys]}``."""
     from smasv_mj.agents import load_policy
 
-    policy = load_policy(resolve_policy_source(source))
+    policy = load_policy(source)
     if not hasattr(agent, "actor"):
         raise ConfigError(f"init_policy: algorithm {agent.name!r} has no actor to warm-start")
     keys_new = _key_sizes(env)

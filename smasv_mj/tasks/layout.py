@@ -77,7 +77,7 @@ class EpisodeSampler:
         ny, nx = grid.shape
         return 0 <= row < ny and 0 <= col < nx and not grid[row, col]
 
-    def _random_water_point(self, random, margin: float) -> np.ndarray:
+    def _random_water_point(self, random) -> np.ndarray:
         """A start drawn uniformly over the open-water cells (charts mostly land)."""
         chart = self.world.chart
         if self._free_cells is None:
@@ -112,7 +112,7 @@ class EpisodeSampler:
                     ]
                 )
             else:
-                start = self._random_water_point(random, margin)
+                start = self._random_water_point(random)
             bearing = random.uniform(0.0, 2.0 * math.pi)
             dist = random.uniform(lo, hi)
             goal = start + dist * np.array([math.sin(bearing), math.cos(bearing)])
