@@ -90,6 +90,7 @@ SIZE_LIMITS = {
     "minibatches": (1, 10**6),
     "epochs": (1, 10**4),
     "updates_per_step": (1, 10**3),
+    "update_every": (1, 10**3),
     "total_steps": (1, MAX_CONFIG_INT),
     "eval_episodes": (1, 10**6),
     "torch_threads": (0, 1024),

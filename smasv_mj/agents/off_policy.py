@@ -39,6 +39,11 @@ class OffPolicyConfig:
     buffer_size: int = field(1_000_000, "replay memory capacity, in transitions")
     learning_starts: int = field(5000, "uniformly random warm-up steps before learning")
     updates_per_step: int = field(1, "gradient updates per environment step")
+    update_every: int = field(
+        1,
+        "environment steps per round of updates_per_step updates: 2 halves the update-to-data "
+        "ratio, so more episodes are seen per hour of learner time (1: the paper's one per step)",
+    )
     policy_frequency: int = field(1, "actor update every this many critic updates")
     reward_scale: float = reward_scale_field()
 
@@ -58,6 +63,7 @@ class OffPolicyConfig:
         require(self.buffer_size >= self.batch_size, "buffer_size must be >= batch_size")
         require(self.learning_starts >= 0, "learning_starts must be >= 0")
         require(self.updates_per_step >= 1, "updates_per_step must be >= 1")
+        require(self.update_every >= 1, "update_every must be >= 1")
         require(self.policy_frequency >= 1, "policy_frequency must be >= 1")
         require_reward_scale(self.reward_scale)
 
@@ -94,6 +100,8 @@ class OffPolicyAgent(Agent):
         self.buffer.add(obs, action, reward * c.reward_scale, next_obs, terminated)
         self.env_steps += 1
         if self.env_steps < c.learning_starts or len(self.buffer) < c.batch_size:
+            return None
+        if self.env_steps % c.update_every:
             return None
         for _ in range(c.updates_per_step):
             losses = self.update(*self.buffer.sample(self.rng, c.batch_size, self.device))

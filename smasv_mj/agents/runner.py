@@ -143,6 +143,20 @@ class _Stop:
         return old
 
 
+
+def colregs_teacher_for(env):
+    """The COLREGs teacher (``SACConfig.teacher_weight``) for one of our tasks with ships."""
+    from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+
+    u = env.unwrapped
+    keys, sizes = getattr(u, "observation_keys", None), getattr(u, "observation_sizes", None)
+    if keys is None or sizes is None:
+        raise ConfigError("teacher_weight needs one of our tasks (its observation keys)")
+    try:
+        return ColregsTeacher(keys, sizes)
+    except ValueError as exc:
+        raise ConfigError(f"teacher_weight: {exc}") from None
+
 class Trainer:
     def __init__(
         self,
@@ -184,6 +198,8 @@ class Trainer:
             from smasv_mj.agents.warm_start import warm_start_actor
 
             warm_start_actor(self.agent, run.init_policy, self.env)
+        if getattr(algo_cfg, "teacher_weight", 0.0) > 0:
+            self.agent.teacher = colregs_teacher_for(self.env)
         self.global_step = 0
         self.episodes = 0
         self.recent = {k: deque(maxlen=100) for k in ("return", "success", "collision", "length")}

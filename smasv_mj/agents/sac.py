@@ -75,6 +75,13 @@ class SACConfig(OffPolicyConfig):
         "(Fujimoto & Gu 2021); 0: off, the paper's SAC. The reference is not checkpointed: a "
         "resumed run takes the actor it resumes with",
     )
+    teacher_weight: float = field(
+        0.0,
+        "weight of a term ‖μ(s) − a_T(s)‖² towards the COLREGs teacher's rudder "
+        "(smasv_mj.tasks.colregs_teacher) on the replayed states where the Rules ask the own "
+        "ship to act, scaled by the batch's mean |Q| as bc_weight is (there bc_weight's term "
+        "is off); needs the traffic observation; 0: off, the paper's SAC",
+    )
     actor_delay: int = field(
         0,
         "critic-only updates before the actor and α learn (0: none, the paper's SAC); a "
@@ -88,6 +95,9 @@ class SACConfig(OffPolicyConfig):
         require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
         require(self.actor_delay >= 0, f"actor_delay must be >= 0, got {self.actor_delay}")
         require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
+        require(
+            self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}"
+        )
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
@@ -122,6 +132,7 @@ class SAC(OffPolicyAgent):
         self._caps_on = c.caps_temporal > 0 or c.caps_spatial > 0
         self._zero = torch.zeros((), device=device)
         self.actor_ref = None  # bc_weight's reference actor
+        self.teacher = None  # teacher_weight's: obs batch (numpy) -> (actions, acts mask)
         self.actor_avg = None
         if c.actor_ema > 0:
             self.actor_avg = copy.deepcopy(self.actor).requires_grad_(False)
@@ -180,18 +191,11 @@ class SAC(OffPolicyAgent):
         q_pi = self.critic(obs, a).min(0).values
         actor_loss = (alpha * logp - q_pi).mean()
         self.actor_opt.zero_grad(set_to_none=True)
-        bc = self._zero
-        if c.bc_weight > 0:
-            if self.actor_ref is None:  # the actor as it starts to learn
-                self.actor_ref = copy.deepcopy(self.actor).requires_grad_(False)
-            with torch.no_grad():
-                mu_ref = self.actor_ref.deterministic(obs)
-            gap = (self.actor.deterministic(obs) - mu_ref).pow(2).sum(-1).mean()
-            bc = c.bc_weight * q_pi.detach().abs().mean() * gap
+        bc = self._bc_terms(obs, q_pi.detach().abs().mean())
         if self._caps_on:
             smoothness = self._smoothness(obs, next_obs)
             (actor_loss + smoothness + bc).backward()
-        elif c.bc_weight > 0:
+        elif c.bc_weight > 0 or c.teacher_weight > 0:
             smoothness = self._zero
             (actor_loss + bc).backward()
         else:  # the paper's SAC: nothing added on the hot path
@@ -217,6 +221,34 @@ class SAC(OffPolicyAgent):
             "losses/smoothness": smoothness.detach(),
             "losses/bc": bc.detach(),
         }
+
+    def _bc_terms(self, obs: torch.Tensor, q_scale: torch.Tensor) -> torch.Tensor:
+        """bc_weight's term towards the reference actor and teacher_weight's towards the
+        teacher, each ``weight · mean|Q| · mean ‖μ(s) − reference‖²`` over its own states
+        (the teacher's where it acts, the reference actor's elsewhere); zero when both are 0."""
+        c = self.config
+        if c.bc_weight <= 0 and c.teacher_weight <= 0:
+            return self._zero
+        mu = self.actor.deterministic(obs)
+        acts = None
+        out = self._zero
+        if c.teacher_weight > 0:
+            if self.teacher is None:
+                raise RuntimeError("teacher_weight > 0 needs agent.teacher (the runner sets it)")
+            a_t, mask = self.teacher(obs.detach().cpu().numpy())
+            acts = torch.from_numpy(mask.astype(np.float32)).to(obs.device)
+            a_t = torch.from_numpy(a_t.astype(np.float32)).to(obs.device)
+            gap = (mu - a_t).pow(2).sum(-1)
+            out = out + c.teacher_weight * q_scale * (gap * acts).sum() / acts.sum().clamp(min=1)
+        if c.bc_weight > 0:
+            if self.actor_ref is None:  # the actor as it starts to learn
+                self.actor_ref = copy.deepcopy(self.actor).requires_grad_(False)
+            with torch.no_grad():
+                mu_ref = self.actor_ref.deterministic(obs)
+            gap = (mu - mu_ref).pow(2).sum(-1)
+            keep = torch.ones_like(gap) if acts is None else 1.0 - acts
+            out = out + c.bc_weight * q_scale * (gap * keep).sum() / keep.sum().clamp(min=1)
+        return out
 
     def _smoothness(self, obs: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """The CAPS term λ_T‖μ(s) − μ(s')‖ + λ_S‖μ(s) − μ(s̃)‖, one batched actor pass over

@@ -1,0 +1,220 @@
+"""A COLREGs teacher for training: the rudder a rule-following mariner would give, from the
+observation alone.
+
+Training with ships (``env_train_traffic``) meets an encounter needing a give-way
+alteration every few episodes, and the per-step R_c says "starboard" only through the critic.
+This teacher says it directly, as a supervised target for the actor on the states where the
+Rules ask the own ship to act (``SACConfig.teacher_weight``: a TD3+BC-style term, the paper's
+SAC unchanged when it is 0). Everything is read from the flat observation vector of the
+``navigation`` observation (keys ``target``, ``velocity`` and ``traffic``), so the term is
+computed on replay batches: every state the learner ever visited gets the teacher's label
+(DAgger's relabelling, Ross et al. 2011), and no extra field travels with the transitions.
+
+The reading, per observed ship (one ``traffic`` row), all in the own ship's frame:
+
+* **Reference course** ``chi_r``: the bearing of the virtual target (the route), not the
+  present heading. The encounter is classified and its risk judged as if the own ship were on
+  its route (:func:`smasv_mj.colregs.encounter_geometry`, :func:`~smasv_mj.colregs.cpa`
+  thresholds), so a starboard alteration already under way does not change the verdict, and
+  the own ship resumes its route once the route itself is clear (past: TCPA <= 0, or DCPA on
+  the route >= ``clear_factor * S1``).
+* **Who must act**: give way in head-on (Rule 14), crossing with the other ship to starboard
+  (Rules 15-16) and overtaking (Rule 13), when there is risk (range inside the radar, DCPA on
+  the route < ``clear_factor * S1`` with 0 <= TCPA <= the horizon). As stand-on (crossing with
+  the other ship to port, being overtaken) the teacher says nothing (the actor's own, route-
+  keeping action stands: Rule 17(a)(i)) until Rule 17(a)(ii): DCPA still < S1 and the other
+  ship within 1 nm or 4 min of the CPA; then it acts as give-way (Rule 17(c): not to port for
+  a vessel on the own port side).
+* **The alteration** ``dchi``: the smallest of 30, 35, ..., 90 deg (30 deg: readily apparent,
+  Rule 8(b)) to starboard of ``chi_r`` whose predicted DCPA (own ship on the new course at its
+  present speed, every observed ship at its present velocity, so that turning away from one
+  does not close on another) is at least ``clear_factor * S1``, else the one whose closest
+  CPA is largest; to port only when being overtaken by a ship on the own
+  starboard quarter (turn away from it). With several ships the side is the nearest one's.
+* **The rudder**: the PD heading autopilot's law (:mod:`smasv_mj.traffic.autopilot` gains)
+  towards ``chi_r + side * dchi``, the yaw rate from the ``velocity`` row, limited to the
+  action range.
+
+It ignores the lidar: where a charted or unknown obstacle lies on the alteration side, the
+rest of the reward (collision, proximity) must teach the trade-off.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smasv_mj.colregs import RADAR_RANGE_M, RISK_HORIZON_S, SAFE_DISTANCE_M
+from smasv_mj.colregs.encounter import ABAFT_BEAM, HEAD_ON_COURSE_TOLERANCE, HEAD_ON_SECTOR
+from smasv_mj.traffic.autopilot import HeadingAutopilot
+from smasv_mj.units import deg_to_rad, kn_to_ms, nm_to_m
+
+KEYS_NEEDED = ("target", "velocity", "traffic")
+"""Observation keys the teacher reads (the ``navigation`` observation with traffic)."""
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap_pi(a):
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+def _wrap_2pi(a):
+    return a % _TWO_PI
+
+
+class ColregsTeacher:
+    """``teacher(obs) -> (action, acts)`` for a batch of flat observations (module docstring).
+
+    Args:
+        keys, sizes: the observation's key order and sizes (``env.unwrapped.observation_keys``
+            and ``observation_sizes``); must include :data:`KEYS_NEEDED`.
+        speed_ms: the own ship's planned speed, m/s (the observation's velocity unit).
+        ship_length_m, max_rudder_rad, radar_radius_m, tcpa_scale_s, slots, features: the
+            observation's scales (defaults: :mod:`smasv_mj.tasks.navigation`'s).
+    """
+
+    def __init__(
+        self,
+        keys,
+        sizes,
+        *,
+        speed_ms: float = kn_to_ms(12.0),
+        safe_distance_m: float = SAFE_DISTANCE_M,
+        radar_radius_m: float = RADAR_RANGE_M,
+        horizon_s: float = RISK_HORIZON_S,
+        clear_factor: float = 1.3,
+        stand_on_act_range_m: float = nm_to_m(1.0),
+        stand_on_act_tcpa_s: float = 240.0,
+        min_alteration_deg: float = 30.0,
+        max_alteration_deg: float = 90.0,
+        alteration_step_deg: float = 5.0,
+    ) -> None:
+        from smasv_mj.tasks.layout import SHIP_LENGTH_M
+        from smasv_mj.tasks.navigation import (
+            MAX_RUDDER_COMMAND_RAD,
+            TCPA_SCALE_S,
+            TRAFFIC_FEATURES,
+            TRAFFIC_SLOTS_OBSERVED,
+        )
+
+        keys, sizes = list(keys), [int(n) for n in sizes]
+        missing = [k for k in KEYS_NEEDED if k not in keys]
+        if missing:
+            raise ValueError(f"ColregsTeacher needs observation key(s) {missing}; got {keys}")
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self._slice = {k: slice(int(offsets[i]), int(offsets[i + 1])) for i, k in enumerate(keys)}
+        self.obs_dim = int(offsets[-1])
+        self.slots, self.features = TRAFFIC_SLOTS_OBSERVED, TRAFFIC_FEATURES
+        if sizes[keys.index("traffic")] != self.slots * self.features:
+            raise ValueError("ColregsTeacher: the traffic observation's size changed")
+        if not (speed_ms > 0 and safe_distance_m > 0 and clear_factor >= 1.0):
+            raise ValueError("ColregsTeacher: need speed_ms > 0, safe_distance_m > 0, clear_factor >= 1")
+        self.speed_ms = float(speed_ms)
+        self.s1 = float(safe_distance_m)
+        self.radar_m = float(radar_radius_m)
+        self.horizon_s = float(horizon_s)
+        self.clear_m = clear_factor * self.s1
+        self.act_range_m = float(stand_on_act_range_m)
+        self.act_tcpa_s = float(stand_on_act_tcpa_s)
+        self.tcpa_scale_s = TCPA_SCALE_S
+        self.length_m = SHIP_LENGTH_M
+        self.max_rudder_rad = MAX_RUDDER_COMMAND_RAD
+        pilot = HeadingAutopilot()
+        self.kp, self.kd = pilot.kp, pilot.kd
+        self.alterations = np.deg2rad(
+            np.arange(min_alteration_deg, max_alteration_deg + 1e-9, alteration_step_deg)
+        )
+
+    def _cpa(self, px, py, wx, wy):
+        """DCPA (m) and TCPA (s) from relative position (m) and velocity (planned-speed units)."""
+        w2 = wx * wx + wy * wy
+        safe = np.where(w2 < 1e-12, 1.0, w2)
+        t = np.where(w2 < 1e-12, 0.0, -(px * wx + py * wy) / safe)  # m / (speed unit)
+        dcpa = np.hypot(px + wx * t, py + wy * t)
+        return dcpa, t / self.speed_ms
+
+    def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        """``(action (N, 1) in [-1, 1], acts (N,) bool)``: the teacher's rudder and whether
+        the Rules ask the own ship to act in that state (elsewhere the action is 0 and
+        meaningless)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = np.atleast_2d(obs)
+        if obs.shape[1] != self.obs_dim:
+            raise ValueError(f"ColregsTeacher: expected {self.obs_dim} inputs, got {obs.shape[1]}")
+        n = obs.shape[0]
+        tr = obs[:, self._slice["traffic"]].reshape(n, self.slots, self.features)
+        present = tr[:, :, 0] > 0.5
+        action = np.zeros((n, 1))
+        acts = np.zeros(n, dtype=bool)
+        rows = np.flatnonzero(present.any(axis=1))
+        if rows.size == 0:
+            return (action[0], acts[0]) if single else (action, acts)
+        tr, present = tr[rows], present[rows]
+        tgt = obs[rows][:, self._slice["target"]]
+        vel = obs[rows][:, self._slice["velocity"]]
+        chi_r = np.arctan2(tgt[:, 1], tgt[:, 2])[:, None]  # route bearing from the bow, + stbd
+        s_own = np.hypot(vel[:, 0], vel[:, 1])[:, None]
+        d = tr[:, :, 1] * self.radar_m
+        beta = np.arctan2(tr[:, :, 2], tr[:, :, 3])  # target's bearing from the bow
+        dpsi = np.arctan2(tr[:, :, 4], tr[:, :, 5])  # target heading minus own
+        px, py = d * np.cos(beta), d * np.sin(beta)  # own frame: x ahead, y to starboard
+        vtx, vty = tr[:, :, 6] + s_own, tr[:, :, 7]  # target velocity, planned-speed units
+        # As if on the route: own velocity along chi_r.
+        wx, wy = vtx - s_own * np.cos(chi_r), vty - s_own * np.sin(chi_r)
+        dcpa, tcpa = self._cpa(px, py, wx, wy)
+        closing = tcpa > 0.0
+        beta_r = _wrap_2pi(beta - chi_r)
+        beta_t = _wrap_2pi(np.arctan2(-py, -px) - dpsi)  # own ship seen from the target's bow
+        dpsi_r = _wrap_pi(dpsi - chi_r)
+        overtaking = closing & (beta_t >= ABAFT_BEAM) & (beta_t <= _TWO_PI - ABAFT_BEAM)
+        overtaken = (
+            closing & ~overtaking & (beta_r > ABAFT_BEAM) & (beta_r < _TWO_PI - ABAFT_BEAM)
+        )
+        rest = closing & ~overtaking & ~overtaken
+        head_on = (
+            rest
+            & (np.abs(_wrap_pi(beta_r)) <= HEAD_ON_SECTOR)
+            & (np.abs(_wrap_pi(dpsi_r - math.pi)) <= HEAD_ON_COURSE_TOLERANCE)
+        )
+        give_way_cross = rest & ~head_on & (beta_r <= ABAFT_BEAM)
+        stand_on_cross = rest & ~head_on & ~give_way_cross
+        risk = present & (d <= self.radar_m) & (
+            (d < self.s1) | ((dcpa < self.clear_m) & (tcpa >= 0.0) & (tcpa <= self.horizon_s))
+        )
+        # Rule 17(a)(ii) on the present track's TCPA (the observation's), as the evaluation reads it.
+        tcpa_now = tr[:, :, 9] * self.tcpa_scale_s
+        must_act = (dcpa < self.s1) & ((d <= self.act_range_m) | (tcpa_now <= self.act_tcpa_s))
+        threat = risk & (
+            overtaking | head_on | give_way_cross | ((stand_on_cross | overtaken) & must_act)
+        )
+        any_threat = threat.any(axis=1)
+        if not any_threat.any():
+            return (action[0], acts[0]) if single else (action, acts)
+        # Side: the nearest threat's (port only when overtaken from the starboard quarter).
+        d_threat = np.where(threat, d, np.inf)
+        k = np.argmin(d_threat, axis=1)
+        i = np.arange(len(k))
+        port = overtaken[i, k] & (beta_r[i, k] < math.pi)
+        side = np.where(port, -1.0, 1.0)[:, None]
+        # Smallest alteration that clears every threat: (m, slots, candidates).
+        chi = chi_r[:, :, None] + side[:, :, None] * self.alterations[None, None, :]
+        cx, cy = vtx[:, :, None] - s_own[:, :, None] * np.cos(chi), vty[:, :, None] - s_own[
+            :, :, None
+        ] * np.sin(chi)
+        dc, tc = self._cpa(px[:, :, None], py[:, :, None], cx, cy)
+        # Every ship in sight counts (turning away from one must not close on another).
+        worst = np.where(
+            (tc < 0.0) | ~present[:, :, None], np.inf, dc
+        ).min(axis=1)  # (m, candidates): the closest predicted CPA on each course
+        ok = worst >= self.clear_m
+        first = np.where(ok.any(axis=1), ok.argmax(axis=1), worst.argmax(axis=1))
+        desired = chi_r[:, 0] + side[:, 0] * self.alterations[first]  # from the bow
+        r = vel[:, 2] * self.speed_ms / self.length_m
+        delta = self.kp * _wrap_pi(desired) - self.kd * r
+        a = np.clip(delta / self.max_rudder_rad, -1.0, 1.0)
+        action[rows, 0] = np.where(any_threat, a, 0.0)
+        acts[rows] = any_threat
+        return (action[0], acts[0]) if single else (action, acts)
