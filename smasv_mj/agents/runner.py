@@ -143,7 +143,6 @@ class _Stop:
         return old
 
 
-
 def colregs_teacher_for(env):
     """The COLREGs teacher (``SACConfig.teacher_weight``) for one of our tasks with ships."""
     from smasv_mj.tasks.colregs_teacher import ColregsTeacher
@@ -156,6 +155,7 @@ def colregs_teacher_for(env):
         return ColregsTeacher(keys, sizes)
     except ValueError as exc:
         raise ConfigError(f"teacher_weight: {exc}") from None
+
 
 class Trainer:
     def __init__(

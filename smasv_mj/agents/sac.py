@@ -95,9 +95,7 @@ class SACConfig(OffPolicyConfig):
         require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
         require(self.actor_delay >= 0, f"actor_delay must be >= 0, got {self.actor_delay}")
         require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
-        require(
-            self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}"
-        )
+        require(self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")

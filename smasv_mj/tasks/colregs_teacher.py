@@ -48,7 +48,7 @@ import numpy as np
 from smasv_mj.colregs import RADAR_RANGE_M, RISK_HORIZON_S, SAFE_DISTANCE_M
 from smasv_mj.colregs.encounter import ABAFT_BEAM, HEAD_ON_COURSE_TOLERANCE, HEAD_ON_SECTOR
 from smasv_mj.traffic.autopilot import HeadingAutopilot
-from smasv_mj.units import deg_to_rad, kn_to_ms, nm_to_m
+from smasv_mj.units import kn_to_ms, nm_to_m
 
 KEYS_NEEDED = ("target", "velocity", "traffic")
 """Observation keys the teacher reads (the ``navigation`` observation with traffic)."""
@@ -110,7 +110,9 @@ class ColregsTeacher:
         if sizes[keys.index("traffic")] != self.slots * self.features:
             raise ValueError("ColregsTeacher: the traffic observation's size changed")
         if not (speed_ms > 0 and safe_distance_m > 0 and clear_factor >= 1.0):
-            raise ValueError("ColregsTeacher: need speed_ms > 0, safe_distance_m > 0, clear_factor >= 1")
+            raise ValueError(
+                "ColregsTeacher: need speed_ms > 0, safe_distance_m > 0, clear_factor >= 1"
+            )
         self.speed_ms = float(speed_ms)
         self.s1 = float(safe_distance_m)
         self.radar_m = float(radar_radius_m)
@@ -170,9 +172,7 @@ class ColregsTeacher:
         beta_t = _wrap_2pi(np.arctan2(-py, -px) - dpsi)  # own ship seen from the target's bow
         dpsi_r = _wrap_pi(dpsi - chi_r)
         overtaking = closing & (beta_t >= ABAFT_BEAM) & (beta_t <= _TWO_PI - ABAFT_BEAM)
-        overtaken = (
-            closing & ~overtaking & (beta_r > ABAFT_BEAM) & (beta_r < _TWO_PI - ABAFT_BEAM)
-        )
+        overtaken = closing & ~overtaking & (beta_r > ABAFT_BEAM) & (beta_r < _TWO_PI - ABAFT_BEAM)
         rest = closing & ~overtaking & ~overtaken
         head_on = (
             rest
@@ -181,10 +181,12 @@ class ColregsTeacher:
         )
         give_way_cross = rest & ~head_on & (beta_r <= ABAFT_BEAM)
         stand_on_cross = rest & ~head_on & ~give_way_cross
-        risk = present & (d <= self.radar_m) & (
-            (d < self.s1) | ((dcpa < self.clear_m) & (tcpa >= 0.0) & (tcpa <= self.horizon_s))
+        risk = (
+            present
+            & (d <= self.radar_m)
+            & ((d < self.s1) | ((dcpa < self.clear_m) & (tcpa >= 0.0) & (tcpa <= self.horizon_s)))
         )
-        # Rule 17(a)(ii) on the present track's TCPA (the observation's), as the evaluation reads it.
+        # Rule 17(a)(ii) on the present track's TCPA (the observation's), as evaluation reads it.
         tcpa_now = tr[:, :, 9] * self.tcpa_scale_s
         must_act = (dcpa < self.s1) & ((d <= self.act_range_m) | (tcpa_now <= self.act_tcpa_s))
         threat = risk & (
@@ -201,14 +203,15 @@ class ColregsTeacher:
         side = np.where(port, -1.0, 1.0)[:, None]
         # Smallest alteration that clears every threat: (m, slots, candidates).
         chi = chi_r[:, :, None] + side[:, :, None] * self.alterations[None, None, :]
-        cx, cy = vtx[:, :, None] - s_own[:, :, None] * np.cos(chi), vty[:, :, None] - s_own[
-            :, :, None
-        ] * np.sin(chi)
+        cx, cy = (
+            vtx[:, :, None] - s_own[:, :, None] * np.cos(chi),
+            vty[:, :, None] - s_own[:, :, None] * np.sin(chi),
+        )
         dc, tc = self._cpa(px[:, :, None], py[:, :, None], cx, cy)
         # Every ship in sight counts (turning away from one must not close on another).
-        worst = np.where(
-            (tc < 0.0) | ~present[:, :, None], np.inf, dc
-        ).min(axis=1)  # (m, candidates): the closest predicted CPA on each course
+        worst = np.where((tc < 0.0) | ~present[:, :, None], np.inf, dc).min(
+            axis=1
+        )  # (m, candidates): the closest predicted CPA on each course
         ok = worst >= self.clear_m
         first = np.where(ok.any(axis=1), ok.argmax(axis=1), worst.argmax(axis=1))
         desired = chi_r[:, 0] + side[:, 0] * self.alterations[first]  # from the bow

@@ -1,0 +1,301 @@
+"""The COLREGs teacher (smasv_mj.tasks.colregs_teacher): who must act, to which side, and
+that its rudder, driving the ship, keeps the Rules on real battery episodes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from smasv_mj.colregs import ShipState, cpa, relative_bearing
+from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+from smasv_mj.units import deg_to_rad, kn_to_ms, nm_to_m
+
+KEYS = ("target", "lidar", "proximity", "velocity", "rudder", "traffic")
+SIZES = (3, 24, 24, 3, 1, 30)
+U = kn_to_ms(12.0)
+RADAR = nm_to_m(3.5)
+S1 = nm_to_m(0.5)
+
+
+def traffic_row(me: ShipState, other: ShipState) -> list[float]:
+    """One row of the task's traffic observation (Navigation.traffic_observation's layout)."""
+    beta = relative_bearing(me, other)
+    dpsi = other.heading - me.heading
+    vn = other.speed * math.cos(other.heading) - me.speed * math.cos(me.heading)
+    ve = other.speed * math.sin(other.heading) - me.speed * math.sin(me.heading)
+    c, s = math.cos(me.heading), math.sin(me.heading)
+    dcpa, tcpa = cpa(me, other)
+    d = math.hypot(other.north - me.north, other.east - me.east)
+    return [
+        1.0,
+        d / RADAR,
+        math.sin(beta),
+        math.cos(beta),
+        math.sin(dpsi),
+        math.cos(dpsi),
+        (vn * c + ve * s) / U,
+        (-vn * s + ve * c) / U,
+        min(1.0, dcpa / (4 * S1)),
+        max(-1.0, min(1.0, tcpa / 600.0)),
+    ]
+
+
+def observation(others=(), route_rad: float = 0.0, me: ShipState | None = None) -> np.ndarray:
+    """A flat observation: own ship at the origin heading north at 12 kn (or ``me``), the
+    route bearing ``route_rad`` from the bow, the given ships in the traffic rows."""
+    me = me or ShipState(0.0, 0.0, 0.0, U)
+    parts = {k: np.zeros(n) for k, n in zip(KEYS, SIZES, strict=True)}
+    parts["target"][:] = (1.0, math.sin(route_rad), math.cos(route_rad))
+    parts["velocity"][:] = (me.speed / U, 0.0, 0.0)
+    rows = sorted(others, key=lambda o: math.hypot(o.north - me.north, o.east - me.east))
+    for k, o in enumerate(rows[:3]):
+        parts["traffic"][10 * k : 10 * k + 10] = traffic_row(me, o)
+    return np.concatenate([parts[k] for k in KEYS])
+
+
+@pytest.fixture(scope="module")
+def teacher():
+    return ColregsTeacher(KEYS, SIZES)
+
+
+def at(range_nm, bearing_deg, heading_deg, speed_kn):
+    b = deg_to_rad(bearing_deg)
+    r = nm_to_m(range_nm)
+    return ShipState(r * math.cos(b), r * math.sin(b), deg_to_rad(heading_deg), kn_to_ms(speed_kn))
+
+
+def test_no_ship_no_teaching(teacher):
+    a, acts = teacher(observation())
+    assert not acts and a[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    "target",
+    [
+        at(3.0, 0.0, 180.0, 12.0),  # head-on (Rule 14)
+        at(3.0, 2.0, 182.0, 12.0),  # nearly head-on, a little to starboard
+        at(3.0, 45.0, 270.0, 12.0),  # crossing from starboard (Rule 15): give way
+        at(1.5, 0.0, 0.0, 5.0),  # overtaking a slow ship ahead (Rule 13)
+    ],
+    ids=["head_on", "head_on_offset", "crossing_give_way", "overtaking"],
+)
+def test_give_way_turns_to_starboard(teacher, target):
+    assert cpa(ShipState(0, 0, 0, U), target)[0] < S1  # a real risk of collision
+    a, acts = teacher(observation([target]))
+    assert acts and a[0] > 0.5
+
+
+def test_stand_on_holds_until_rule_17_a_ii(teacher):
+    me = ShipState(0, 0, 0, U)
+    far = at(3.0, -45.0, 90.0, 12.0)  # crossing from port: the other ship must give way
+    assert cpa(me, far)[0] < S1
+    a, acts = teacher(observation([far]))
+    assert not acts  # Rule 17(a)(i): keep course and speed
+    near = at(0.9, -45.0, 90.0, 12.0)  # still on collision course within 1 nm: it failed to act
+    a, acts = teacher(observation([near]))
+    assert acts and a[0] > 0.0  # Rule 17(c): not to port for a vessel on the port side
+
+
+def test_overtaken_from_starboard_quarter_turns_away_to_port(teacher):
+    me = ShipState(0, 0, 0, U)
+    fast = ShipState(-nm_to_m(0.6), nm_to_m(0.05), 0.0, kn_to_ms(20.0))
+    assert 112.5 < math.degrees(relative_bearing(me, fast)) < 180.0
+    a, acts = teacher(observation([fast]))
+    assert acts and a[0] < 0.0
+
+
+def test_opening_ship_needs_nothing(teacher):
+    past = at(1.0, 180.0, 180.0, 12.0)  # astern, sailing away
+    assert not teacher(observation([past]))[1]
+
+
+def test_alteration_is_held_while_the_route_is_not_clear(teacher):
+    """The encounter is judged on the route's course: a ship already 40 deg to starboard of
+    its route for a head-on target keeps being taught (it does not turn back into it)."""
+    me = ShipState(0, 0, deg_to_rad(40.0), U)
+    target = at(2.0, 0.0, 180.0, 12.0)
+    a, acts = teacher(observation([target], route_rad=deg_to_rad(-40.0), me=me))
+    assert acts and a[0] > -0.2  # holding (or widening) the starboard alteration
+
+
+def test_two_threats_still_starboard(teacher):
+    """Two give-way threats at once (head-on and crossing from starboard): still starboard."""
+    ships = [at(3.0, 0.0, 180.0, 12.0), at(3.0, 40.0, 260.0, 12.0)]
+    a, acts = teacher(observation(ships))
+    assert acts and a[0] > 0.0
+
+
+def test_batch_equals_rows(teacher):
+    obs = np.stack(
+        [
+            observation(),
+            observation([at(3.0, 0.0, 180.0, 12.0)]),
+            observation([at(3.0, -45.0, 90.0, 12.0)]),
+            observation([at(1.5, 0.0, 0.0, 5.0), at(2.0, 90.0, 270.0, 10.0)]),
+        ]
+    )
+    a, acts = teacher(obs)
+    for i in range(len(obs)):
+        ai, ki = teacher(obs[i])
+        assert ki == acts[i] and ai[0] == pytest.approx(a[i, 0])
+    assert list(acts) == [False, True, False, True]
+
+
+def test_refuses_an_observation_without_traffic():
+    with pytest.raises(ValueError, match="traffic"):
+        ColregsTeacher(("target", "velocity"), (3, 3))
+    with pytest.raises(ValueError, match="inputs"):
+        ColregsTeacher(KEYS, SIZES)(np.zeros(10))
+
+
+def test_matches_the_task_observation():
+    """The teacher reads the real task's observation: its keys, sizes and traffic rows (the
+    synthetic rows above are the same layout)."""
+    import smasv_mj
+    from smasv_mj.evaluation.battery import TASK_OPTIONS, battery_episodes
+    from smasv_mj.evaluation.scenario_files import write_scenario
+
+    (_, data), *_ = battery_episodes(1, 5, ("head_on",))
+    import tempfile
+
+    env = smasv_mj.load(
+        str(write_scenario(data, tempfile.mkdtemp(), data["name"])), seed=5, **TASK_OPTIONS
+    )
+    spec = env.observation_spec()
+    assert tuple(spec) == KEYS and tuple(int(np.prod(v.shape)) for v in spec.values()) == SIZES
+    physics, task = env.physics, env.task
+    ts = env.reset()
+    while ts.observation["traffic"][0] == 0.0:  # until the target is inside radar range
+        ts = env.step(np.zeros(1))
+    for _ in range(5):
+        ts = env.step(np.array([0.3]))  # a turn: bearing, heading and velocity all change
+    me = physics.ship_state("own")
+    name = next(p.name for p in task.world.ships if p.name != "own")
+    row = traffic_row(me, physics.ship_state(name))
+    np.testing.assert_allclose(ts.observation["traffic"][:10], row, atol=1e-9)
+
+
+def _drive(episode_type, seed, teacher_on):
+    """Run one battery episode with the teacher where it acts and a straight-to-target
+    steering elsewhere; returns (record, teacher's first action time or None)."""
+    import tempfile
+
+    import smasv_mj
+    from smasv_mj.evaluation.battery import TASK_OPTIONS, battery_episodes
+    from smasv_mj.evaluation.episode import run_episode
+    from smasv_mj.evaluation.scenario_files import write_scenario
+
+    (_, data), *_ = battery_episodes(1, seed, (episode_type,))
+    env = smasv_mj.load(
+        str(write_scenario(data, tempfile.mkdtemp(), data["name"])), seed=seed, **TASK_OPTIONS
+    )
+    t = ColregsTeacher(KEYS, SIZES)
+    first = []
+
+    def controller(obs):
+        flat = np.concatenate([np.asarray(v, float).ravel() for v in obs.values()])
+        a, acts = t(flat)
+        if acts and teacher_on:
+            first.append(env.physics.data.time)
+            return a
+        # Elsewhere: steer for the virtual target (the route), a plain P law.
+        err = math.atan2(obs["target"][1], obs["target"][2])
+        return np.array([max(-1.0, min(1.0, 2.0 * err))])
+
+    rec = run_episode(env, controller, seed=seed)
+    return rec, (first[0] if first else None)
+
+
+@pytest.mark.parametrize("episode_type", ["head_on", "crossing_give_way"])
+def test_teacher_driving_keeps_clear_to_starboard(episode_type):
+    from smasv_mj.evaluation.encounters import target_encounters
+
+    rec, t_first = _drive(episode_type, 11, teacher_on=True)
+    base, _ = _drive(episode_type, 11, teacher_on=False)
+    assert t_first is not None and rec.outcome == "arrived"
+    (enc,) = target_encounters(rec)
+    (enc0,) = target_encounters(base)
+    assert enc.cpa_m >= S1 > enc0.cpa_m  # the route alone would pass inside S1
+    # The first deviation from the teacher-free run is to starboard.
+    own, own0 = rec.ships["own"], base.ships["own"]
+    n = min(len(own), len(own0))
+    dpsi = np.array(
+        [math.remainder(a - b, 2 * math.pi) for a, b in zip(own[:n, 2], own0[:n, 2], strict=True)]
+    )
+    k = int(np.flatnonzero(np.abs(dpsi) > deg_to_rad(5.0))[0])
+    assert dpsi[k] > 0.0
+
+
+SMALL = {"actor_hidden": [32, 32], "critic_hidden": [32, 32]}
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Small nets: one thread is fastest, and immune to a busy machine's other processes."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
+    from smasv_mj.agents.sac import SAC, SACConfig
+
+    torch.manual_seed(0)
+    obs_dim = 4
+    gen = torch.Generator().manual_seed(2)
+    obs = torch.randn(64, obs_dim, generator=gen)
+    act = torch.rand(64, 1, generator=gen) * 2 - 1
+    rew = torch.zeros(64)
+
+    def fake_teacher(x):  # acts on the states with x0 > 0, asks for full starboard there
+        mask = x[:, 0] > 0
+        return np.where(mask[:, None], 1.0, 0.0), mask
+
+    means = {}
+    for w in (0.0, 5.0):
+        agent = SAC(
+            obs_dim,
+            1,
+            SACConfig(teacher_weight=w, batch_size=64, learning_starts=0, **SMALL),
+            "cpu",
+            0,
+        )
+        agent.teacher = fake_teacher
+        for _ in range(200):
+            losses = agent.update(obs, act, rew, obs, torch.zeros(64))
+        assert (float(losses["losses/bc"]) > 0) == (w > 0)
+        with torch.no_grad():
+            mu = agent.actor.deterministic(obs)[:, 0]
+        means[w] = (float(mu[obs[:, 0] > 0].mean()), float(mu[obs[:, 0] <= 0].mean()))
+    assert means[5.0][0] > 0.5 and means[5.0][0] > means[0.0][0] + 0.3
+    assert abs(means[5.0][1] - means[0.0][1]) < means[5.0][0] - means[0.0][0]
+
+
+def test_sac_teacher_weight_needs_a_teacher():
+    from smasv_mj.agents.sac import SAC, SACConfig
+
+    agent = SAC(
+        4, 1, SACConfig(teacher_weight=1.0, batch_size=8, learning_starts=0, **SMALL), "cpu", 0
+    )
+    x = torch.zeros(8, 4)
+    with pytest.raises(RuntimeError, match="teacher"):
+        agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.zeros(8))
+
+
+def test_update_every_halves_the_updates():
+    from smasv_mj.agents.sac import SAC, SACConfig
+
+    counts = {}
+    for every in (1, 2):
+        cfg = SACConfig(
+            batch_size=8, learning_starts=8, update_every=every, buffer_size=100, **SMALL
+        )
+        agent = SAC(3, 1, cfg, torch.device("cpu"), 0)
+        for _ in range(40):
+            agent.observe(np.zeros(3), np.zeros(1), 0.0, np.zeros(3), False, False)
+        counts[every] = agent.updates
+    assert counts[1] == 33 and counts[2] == 17
