@@ -150,3 +150,41 @@ def test_speed_action_is_an_option_and_slows_the_ship():
     assert ms_to_kn(env.physics.speed("own")) < 9.0  # 200 s coasting down from 12 kn
     with pytest.raises(ValueError, match="shape"):
         env.step([0.0])
+
+
+def test_multi_ship_run_ends_when_every_policy_ship_has_finished(tmp_path):
+    """multi_ship_3 with the own ship's goal brought in to 1 nm beyond the centre: every ship
+    runs the policy, so the run goes on after the own ship arrives (it leaves the scene and
+    earns nothing) until the others have finished too."""
+    import tomllib
+
+    import smasv_mj
+    from smasv_mj.evaluation.episode import drive_targets_with, run_episode
+    from smasv_mj.evaluation.policies import policy_source
+    from smasv_mj.evaluation.scenario_files import write_scenario
+    from smasv_mj.resources import data_file
+
+    data = tomllib.loads(data_file("scenarios", "multi_ship_3.toml").read_text())
+    data["own"]["goal"] = {"north_nm": 1.0, "east_nm": 0.0}
+    source = policy_source("pretrained-static")
+    env = smasv_mj.load(str(write_scenario(data, tmp_path, "short_own")), seed=0)
+    assert drive_targets_with(env, source) == ["ts01", "ts02"]
+    rec = run_episode(env, source.make(env, "own"), seed=0)
+    assert rec.ended_by == "terminal"
+    assert set(rec.outcomes.values()) == {"arrived"}, rec.outcomes
+    own_done = np.flatnonzero(~rec.sailing["own"])
+    others_done = [np.flatnonzero(~rec.sailing[n])[0] for n in ("ts01", "ts02")]
+    # Whichever ship finished last ended the run; after the own ship's arrival nothing is paid.
+    assert rec.steps == max([own_done[0], *others_done])
+    assert own_done[0] < min(others_done)  # the own ship finished first; the run went on
+    assert np.all(np.asarray(rec.reward)[own_done[0] + 1 :] == 0.0)
+    assert rec.sailing_or_last("own")[own_done[0] + 1 :].sum() == 0
+
+
+def test_single_ship_runs_still_end_with_the_own_ship():
+    import smasv_mj
+
+    env = smasv_mj.load("head_on_000", seed=0)
+    env.reset()
+    env.task._outcome["own"] = "arrived"  # as if it had just arrived
+    assert env.task.get_termination(env.physics) == 0.0

@@ -216,8 +216,10 @@ class Navigation(base.Task):
         if not (math.isfinite(a0) and (n_act == 1 or math.isfinite(float(action[1])))):
             raise InputError(f"action must be finite (a rudder command in [-1, 1]); got {action}")
         command = min(1.0, max(-1.0, a0)) * MAX_RUDDER_COMMAND_RAD
+        if self._outcome.get(OWN_SHIP, "sailing") != "sailing":
+            command = 0.0  # finished and out of the scene (a multi-ship run sails on)
         physics.set_rudder_command(OWN_SHIP, command)
-        if n_act == 2:
+        if n_act == 2 and self._outcome.get(OWN_SHIP, "sailing") == "sailing":
             # Speed: -1 -> MIN_SPEED_COMMAND_FRACTION of the planned speed, +1 -> all of it.
             frac = MIN_SPEED_COMMAND_FRACTION + (1.0 - MIN_SPEED_COMMAND_FRACTION) * 0.5 * (
                 1.0 + float(np.clip(action[1], -1.0, 1.0))
@@ -247,20 +249,46 @@ class Navigation(base.Task):
                 command = plan.behaviour.rudder_command(t, states[plan.name], others)
             physics.set_rudder_command(plan.name, float(command))
 
-    def after_step(self, physics):
-        own_xy = physics.position_xy(OWN_SHIP)
-        ranges = physics.lidar_ranges(OWN_SHIP)
-        # R_c reads the target ships before any of them leaves the scene below.
-        colregs_term = self._colregs_reward(physics)
+    def _policy_ships_sailing(self) -> bool:
+        """Whether a policy-driven target ship (a ship of a multi-ship run) still sails."""
+        from smasv_mj.traffic.behaviours import PolicyDriven
+
+        def runs_policy(b) -> bool:  # the task's policy, or an evaluation's (needs_observation)
+            return (
+                b is None or isinstance(b, PolicyDriven) or getattr(b, "needs_observation", False)
+            )
+
+        return any(
+            runs_policy(p.behaviour) and self._outcome[p.name] == "sailing"
+            for p in self.world.targets
+        )
+
+    def _park(self, physics, plan) -> None:
+        """Take a finished ship out of the scene (far away, stopped)."""
+        k = [p.name for p in self.world.ships].index(plan.name)
+        x, y = PARKED_SHIP_XY_M
+        physics.set_ship_state(plan.name, x + 1000.0 * k, y, plan.heading, 0.0)
+
+    def _advance_ships(self, physics) -> None:
         for plan in self.world.ships:
             if self._outcome[plan.name] == "sailing":
                 self._advance_waypoint(physics, plan.name)
                 self._outcome[plan.name] = self._check_outcome(physics, plan.name)
                 if plan.name != OWN_SHIP and self._outcome[plan.name] != "sailing":
-                    # A target ship that arrived or failed leaves the scene.
-                    k = [p.name for p in self.world.ships].index(plan.name)
-                    x, y = PARKED_SHIP_XY_M
-                    physics.set_ship_state(plan.name, x + 1000.0 * k, y, plan.heading, 0.0)
+                    self._park(physics, plan)  # a target ship that arrived or failed leaves
+
+    def after_step(self, physics):
+        if self._outcome[OWN_SHIP] != "sailing":
+            # A multi-ship run goes on after the own ship finished (get_termination): the
+            # policy-driven ships sail on; the own ship has left the scene and earns nothing.
+            self._advance_ships(physics)
+            self._terms = dict.fromkeys(rw.TERM_NAMES, 0.0)
+            return
+        own_xy = physics.position_xy(OWN_SHIP)
+        ranges = physics.lidar_ranges(OWN_SHIP)
+        # R_c reads the target ships before any of them leaves the scene below.
+        colregs_term = self._colregs_reward(physics)
+        self._advance_ships(physics)
         outcome = self._outcome[OWN_SHIP]
         # Progress is measured against the target that was active during the step.
         d_now = float(np.hypot(*(self._target_prev - own_xy)))
@@ -275,6 +303,8 @@ class Navigation(base.Task):
             collided=outcome not in ("sailing", "arrived"),
         )
         self._terms.update(rw.reward_terms(self._w, step))
+        if outcome != "sailing" and self._policy_ships_sailing():
+            self._park(physics, self.world.own)
 
     def _advance_waypoint(self, physics, name):
         plan = self._plan(name)
@@ -473,7 +503,9 @@ class Navigation(base.Task):
         return np.asarray(cyl, dtype=float).reshape(-1, 3)
 
     def get_termination(self, physics):
-        if self._outcome.get(OWN_SHIP, "sailing") != "sailing":
+        # The episode ends when the own ship has finished, or in a multi-ship run (targets
+        # driven by the policy) when every ship running the policy has: "every ship arrives".
+        if self._outcome.get(OWN_SHIP, "sailing") != "sailing" and not self._policy_ships_sailing():
             return 0.0
         if physics.time() >= self._time_limit_s:
             return 1.0  # the time limit truncates: discount 1, the return is bootstrapped
