@@ -158,3 +158,14 @@ def test_a_shipped_policy_file_alone_reproduces_its_card_evaluation(tmp_path):
     for bad in (["--policy", str(out)], [str(tmp_path / "run"), "--policy", str(out)], []):
         with pytest.raises(SystemExit):
             export_main([*bad, "--evaluate-only"] if bad != ["--policy", str(out)] else bad)
+
+
+def test_card_names_a_registered_tasks_own_defaults():
+    """A registered task that differs from the paper without any option given (R_c at ten
+    times the paper's weight in env_train_traffic) is not carded as 'the paper's reward'."""
+    from smasv_mj.agents.model_card import _task_options_line
+
+    line = _task_options_line("env_train_traffic", {})
+    assert "colregs_scale" in line and "paper's reward" not in line
+    assert _task_options_line("some_scenario.toml", {}).endswith("(the paper's reward)")
+    assert "clearance" in _task_options_line("env_train", {"clearance": -1.0})

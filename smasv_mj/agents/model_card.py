@@ -47,6 +47,21 @@ class CardInputs:
     notes: list[str]
 
 
+def _task_options_line(task: str, task_options: dict) -> str:
+    """The run's task options, and the registered task's own defaults where it has any (a
+    registered task may differ from the paper's reward without any option given)."""
+    from smasv_mj import tasks
+
+    try:
+        registered = tasks.default_options(task)
+    except ValueError:  # a scenario file or a gymnasium id
+        registered = {}
+    given = f"{task_options}" if task_options else "none"
+    if registered:
+        return f"- task options: {given}; `{task}`'s registered defaults: {registered}"
+    return f"- task options: {given}" + ("" if task_options else " (the paper's reward)")
+
+
 def model_card(c: CardInputs) -> str:
     run, stats, counters = c.run, c.stats, c.counters
     task_options = run.get("task_options") or {}
@@ -63,9 +78,7 @@ def model_card(c: CardInputs) -> str:
         f"action: {c.meta['act_dim']} in [-1, 1]",
         f"- configuration: `{c.run_dir / 'config.toml'}` of the run; "
         f"{c.algo} settings {dict(c.algo_config)}",
-        f"- task options: {task_options}"
-        if task_options
-        else "- task options: none (the paper's reward)",
+        _task_options_line(run["task"], task_options),
         "",
         f"## Evaluation: {stats['episodes']} deterministic episodes ({c.eval_s:.0f} s)",
         "",
