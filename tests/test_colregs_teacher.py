@@ -299,3 +299,30 @@ def test_update_every_halves_the_updates():
             agent.observe(np.zeros(3), np.zeros(1), 0.0, np.zeros(3), False, False)
         counts[every] = agent.updates
     assert counts[1] == 33 and counts[2] == 17
+
+
+def test_vectorised_classification_agrees_with_the_colregs_module(teacher):
+    """The teacher's batch classification is the twin of colregs.encounter_geometry: on 2,000
+    random geometries (own ship on its route) every ship gets the same encounter type."""
+    from smasv_mj.colregs import Encounter, encounter_geometry
+
+    rng = np.random.default_rng(3)
+    obs, expected = [], []
+    for _ in range(2000):
+        own_speed = kn_to_ms(rng.uniform(4.0, 20.0))
+        me = ShipState(0.0, 0.0, rng.uniform(0.0, 2 * math.pi), own_speed)
+        b, r = rng.uniform(0.0, 2 * math.pi), rng.uniform(100.0, RADAR)
+        other = ShipState(
+            r * math.cos(b),
+            r * math.sin(b),
+            rng.uniform(0, 2 * math.pi),
+            kn_to_ms(rng.uniform(2, 25)),
+        )
+        obs.append(observation([other], me=me))
+        expected.append(encounter_geometry(me, other))
+    got = teacher.encounters(np.stack(obs))[:, 0]
+    agree = np.array([g is e for g, e in zip(got, expected, strict=True)])
+    assert agree.mean() == 1.0, [
+        (g, e) for g, e, a in zip(got, expected, agree, strict=True) if not a
+    ][:5]
+    assert {e for e in expected} >= set(Encounter) - {Encounter.NONE}  # every type was drawn

@@ -200,6 +200,7 @@ class _PolicyBehaviour:
     layout the own ship's policy sees."""
 
     needs_observation = True
+    runs_policy = True  # a ship of a multi-ship run (smasv_mj.traffic.behaviours)
 
     def __init__(self, controller, env, ship: str, max_rudder_rad: float):
         self.controller = controller

@@ -48,7 +48,7 @@ import numpy as np
 from smasv_mj.colregs import RADAR_RANGE_M, RISK_HORIZON_S, SAFE_DISTANCE_M
 from smasv_mj.colregs.encounter import ABAFT_BEAM, HEAD_ON_COURSE_TOLERANCE, HEAD_ON_SECTOR
 from smasv_mj.traffic.autopilot import HeadingAutopilot
-from smasv_mj.units import kn_to_ms, nm_to_m
+from smasv_mj.units import nm_to_m
 
 KEYS_NEEDED = ("target", "velocity", "traffic")
 """Observation keys the teacher reads (the ``navigation`` observation with traffic)."""
@@ -70,7 +70,8 @@ class ColregsTeacher:
     Args:
         keys, sizes: the observation's key order and sizes (``env.unwrapped.observation_keys``
             and ``observation_sizes``); must include :data:`KEYS_NEEDED`.
-        speed_ms: the own ship's planned speed, m/s (the observation's velocity unit).
+        speed_ms: the own ship's planned speed, m/s (the observation's velocity unit;
+            default: the training sea's service speed, ``tasks.worlds.SERVICE_SPEED_MS``).
         ship_length_m, max_rudder_rad, radar_radius_m, tcpa_scale_s, slots, features: the
             observation's scales (defaults: :mod:`smasv_mj.tasks.navigation`'s).
     """
@@ -80,7 +81,7 @@ class ColregsTeacher:
         keys,
         sizes,
         *,
-        speed_ms: float = kn_to_ms(12.0),
+        speed_ms: float | None = None,
         safe_distance_m: float = SAFE_DISTANCE_M,
         radar_radius_m: float = RADAR_RANGE_M,
         horizon_s: float = RISK_HORIZON_S,
@@ -98,7 +99,9 @@ class ColregsTeacher:
             TRAFFIC_FEATURES,
             TRAFFIC_SLOTS_OBSERVED,
         )
+        from smasv_mj.tasks.worlds import SERVICE_SPEED_MS
 
+        speed_ms = SERVICE_SPEED_MS if speed_ms is None else speed_ms
         keys, sizes = list(keys), [int(n) for n in sizes]
         missing = [k for k in KEYS_NEEDED if k not in keys]
         if missing:
@@ -137,26 +140,15 @@ class ColregsTeacher:
         dcpa = np.hypot(px + wx * t, py + wy * t)
         return dcpa, t / self.speed_ms
 
-    def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
-        """``(action (N, 1) in [-1, 1], acts (N,) bool)``: the teacher's rudder and whether
-        the Rules ask the own ship to act in that state (elsewhere the action is 0 and
-        meaningless)."""
-        obs = np.asarray(obs, dtype=np.float64)
-        single = obs.ndim == 1
-        obs = np.atleast_2d(obs)
-        if obs.shape[1] != self.obs_dim:
-            raise ValueError(f"ColregsTeacher: expected {self.obs_dim} inputs, got {obs.shape[1]}")
+    def _geometry(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """Each observed ship of a batch of observations (n, obs_dim) in the own ship's frame,
+        and its encounter type judged as if the own ship were on its route (masks, (n, slots);
+        the vectorised twin of :func:`smasv_mj.colregs.encounter_geometry`)."""
         n = obs.shape[0]
         tr = obs[:, self._slice["traffic"]].reshape(n, self.slots, self.features)
         present = tr[:, :, 0] > 0.5
-        action = np.zeros((n, 1))
-        acts = np.zeros(n, dtype=bool)
-        rows = np.flatnonzero(present.any(axis=1))
-        if rows.size == 0:
-            return (action[0], acts[0]) if single else (action, acts)
-        tr, present = tr[rows], present[rows]
-        tgt = obs[rows][:, self._slice["target"]]
-        vel = obs[rows][:, self._slice["velocity"]]
+        tgt = obs[:, self._slice["target"]]
+        vel = obs[:, self._slice["velocity"]]
         chi_r = np.arctan2(tgt[:, 1], tgt[:, 2])[:, None]  # route bearing from the bow, + stbd
         s_own = np.hypot(vel[:, 0], vel[:, 1])[:, None]
         d = tr[:, :, 1] * self.radar_m
@@ -181,6 +173,54 @@ class ColregsTeacher:
         )
         give_way_cross = rest & ~head_on & (beta_r <= ABAFT_BEAM)
         stand_on_cross = rest & ~head_on & ~give_way_cross
+        return {
+            "tr": tr, "present": present, "vel": vel, "chi_r": chi_r, "s_own": s_own, "d": d,
+            "px": px, "py": py, "vtx": vtx, "vty": vty, "dcpa": dcpa, "tcpa": tcpa,
+            "beta_r": beta_r, "overtaking": overtaking, "overtaken": overtaken,
+            "head_on": head_on, "give_way_cross": give_way_cross, "stand_on_cross": stand_on_cross,
+        }  # fmt: skip
+
+    def encounters(self, obs) -> np.ndarray:
+        """The encounter type of each observed ship (``(n, slots)`` array of
+        :class:`~smasv_mj.colregs.Encounter`), as if the own ship were on its route, without
+        the risk gate: what the teacher reads (``Encounter.NONE``: absent or opening)."""
+        from smasv_mj.colregs import Encounter
+
+        g = self._geometry(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
+        out = np.full(g["present"].shape, Encounter.NONE, dtype=object)
+        for name, kind in (
+            ("overtaking", Encounter.OVERTAKING),
+            ("overtaken", Encounter.OVERTAKEN),
+            ("head_on", Encounter.HEAD_ON),
+            ("give_way_cross", Encounter.CROSSING_GIVE_WAY),
+            ("stand_on_cross", Encounter.CROSSING_STAND_ON),
+        ):
+            out[g[name] & g["present"]] = kind
+        return out
+
+    def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        """``(action (N, 1) in [-1, 1], acts (N,) bool)``: the teacher's rudder and whether
+        the Rules ask the own ship to act in that state (elsewhere the action is 0 and
+        meaningless)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = np.atleast_2d(obs)
+        if obs.shape[1] != self.obs_dim:
+            raise ValueError(f"ColregsTeacher: expected {self.obs_dim} inputs, got {obs.shape[1]}")
+        n = obs.shape[0]
+        tr = obs[:, self._slice["traffic"]].reshape(n, self.slots, self.features)
+        present = tr[:, :, 0] > 0.5
+        action = np.zeros((n, 1))
+        acts = np.zeros(n, dtype=bool)
+        rows = np.flatnonzero(present.any(axis=1))
+        if rows.size == 0:
+            return (action[0], acts[0]) if single else (action, acts)
+        g = self._geometry(obs[rows])
+        tr, present, d, dcpa, tcpa = g["tr"], g["present"], g["d"], g["dcpa"], g["tcpa"]
+        chi_r, s_own, vel = g["chi_r"], g["s_own"], g["vel"]
+        px, py, vtx, vty, beta_r = g["px"], g["py"], g["vtx"], g["vty"], g["beta_r"]
+        overtaking, overtaken, head_on = g["overtaking"], g["overtaken"], g["head_on"]
+        give_way_cross, stand_on_cross = g["give_way_cross"], g["stand_on_cross"]
         risk = (
             present
             & (d <= self.radar_m)

@@ -251,12 +251,9 @@ class Navigation(base.Task):
 
     def _policy_ships_sailing(self) -> bool:
         """Whether a policy-driven target ship (a ship of a multi-ship run) still sails."""
-        from smasv_mj.traffic.behaviours import PolicyDriven
 
-        def runs_policy(b) -> bool:  # the task's policy, or an evaluation's (needs_observation)
-            return (
-                b is None or isinstance(b, PolicyDriven) or getattr(b, "needs_observation", False)
-            )
+        def runs_policy(b) -> bool:  # the task's own policy (None) or a behaviour that says so
+            return b is None or getattr(b, "runs_policy", False)
 
         return any(
             runs_policy(p.behaviour) and self._outcome[p.name] == "sailing"

@@ -5,6 +5,9 @@ Interface (``docs/interfaces.md``)::
     behaviour.rudder_command(t_s, me: ShipState, others: Sequence[ShipState]) -> delta_rad
     behaviour.reset()
 
+A behaviour that steers by a trained policy says so with a class attribute ``runs_policy = True``
+(the multi-ship runs last until every such ship has finished).
+
 ``others`` must list the other ships in the same order at every call (rule-following keeps one
 :class:`~smasv_mj.colregs.EncounterTracker` per position in that list).
 
@@ -267,6 +270,8 @@ class PolicyDriven:
     ``observation_fn`` is supplied by the task layer (it knows the observation layout, the
     ship's goal and its lidar); this class only scales the action to a rudder command.
     """
+
+    runs_policy = True
 
     def __init__(
         self,
