@@ -198,7 +198,10 @@ class Trainer:
             from smasv_mj.agents.warm_start import warm_start_actor
 
             warm_start_actor(self.agent, run.init_policy, self.env)
-        if getattr(algo_cfg, "teacher_weight", 0.0) > 0:
+        if (
+            getattr(algo_cfg, "teacher_weight", 0.0) > 0
+            or getattr(algo_cfg, "hold_weight", 0.0) > 0
+        ):
             self.agent.teacher = colregs_teacher_for(self.env)
         self.global_step = 0
         self.episodes = 0

@@ -82,6 +82,14 @@ class SACConfig(OffPolicyConfig):
         "ship to act, scaled by the batch's mean |Q| as bc_weight is (there bc_weight's term "
         "is off); needs the traffic observation; 0: off, the paper's SAC",
     )
+    hold_weight: float = field(
+        0.0,
+        "weight of a term ‖μ(s) − sg(μ(s₀))‖² on the replayed states where the own ship stands "
+        "on (Rule 17(a)(i), ColregsTeacher.stand_on), s₀ the same state with the observed ships "
+        "left out (ColregsTeacher.without_traffic): keep the course it would steer with no "
+        "ship there, what evaluation's stand-on hold reads against the no-target twin; scaled "
+        "as bc_weight (there bc_weight's term is off); 0: off, the paper's SAC",
+    )
     actor_delay: int = field(
         0,
         "critic-only updates before the actor and α learn (0: none, the paper's SAC); a "
@@ -96,6 +104,7 @@ class SACConfig(OffPolicyConfig):
         require(self.actor_delay >= 0, f"actor_delay must be >= 0, got {self.actor_delay}")
         require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
         require(self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}")
+        require(self.hold_weight >= 0, f"hold_weight must be >= 0, got {self.hold_weight}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
@@ -193,7 +202,7 @@ class SAC(OffPolicyAgent):
         if self._caps_on:
             smoothness = self._smoothness(obs, next_obs)
             (actor_loss + smoothness + bc).backward()
-        elif c.bc_weight > 0 or c.teacher_weight > 0:
+        elif c.bc_weight > 0 or c.teacher_weight > 0 or c.hold_weight > 0:
             smoothness = self._zero
             (actor_loss + bc).backward()
         else:  # the paper's SAC: nothing added on the hot path
@@ -221,30 +230,49 @@ class SAC(OffPolicyAgent):
         }
 
     def _bc_terms(self, obs: torch.Tensor, q_scale: torch.Tensor) -> torch.Tensor:
-        """bc_weight's term towards the reference actor and teacher_weight's towards the
-        teacher, each ``weight · mean|Q| · mean ‖μ(s) − reference‖²`` over its own states
-        (the teacher's where it acts, the reference actor's elsewhere); zero when both are 0."""
+        """bc_weight's term towards the reference actor, teacher_weight's towards the teacher
+        and hold_weight's towards the actor's own action with no ship in sight, each
+        ``weight · mean|Q| · mean ‖μ(s) − reference‖²`` over its own states (the teacher's
+        where it acts, the hold term's where the own ship stands on, the reference actor's
+        elsewhere); zero when all three are 0."""
         c = self.config
-        if c.bc_weight <= 0 and c.teacher_weight <= 0:
+        if c.bc_weight <= 0 and c.teacher_weight <= 0 and c.hold_weight <= 0:
             return self._zero
+        if (c.teacher_weight > 0 or c.hold_weight > 0) and self.teacher is None:
+            raise RuntimeError(
+                "teacher_weight or hold_weight > 0 needs agent.teacher (the runner sets it)"
+            )
         mu = self.actor.deterministic(obs)
-        acts = None
+        taken = torch.zeros(obs.shape[0], device=obs.device)  # states another term covers
         out = self._zero
+        obs_np = None if self.teacher is None else obs.detach().cpu().numpy()
         if c.teacher_weight > 0:
-            if self.teacher is None:
-                raise RuntimeError("teacher_weight > 0 needs agent.teacher (the runner sets it)")
-            a_t, mask = self.teacher(obs.detach().cpu().numpy())
+            a_t, mask = self.teacher(obs_np)
             acts = torch.from_numpy(mask.astype(np.float32)).to(obs.device)
             a_t = torch.from_numpy(a_t.astype(np.float32)).to(obs.device)
             gap = (mu - a_t).pow(2).sum(-1)
             out = out + c.teacher_weight * q_scale * (gap * acts).sum() / acts.sum().clamp(min=1)
+            taken = torch.maximum(taken, acts)
+        if c.hold_weight > 0:
+            mask = self.teacher.stand_on(obs_np)
+            if mask.any():
+                rows = np.flatnonzero(mask)
+                free = self.teacher.without_traffic(obs_np[rows])
+                with torch.no_grad():
+                    target = self.actor.deterministic(
+                        torch.from_numpy(free.astype(np.float32)).to(obs.device)
+                    )
+                idx = torch.from_numpy(rows).to(obs.device)
+                gap = (mu[idx] - target).pow(2).sum(-1)
+                out = out + c.hold_weight * q_scale * gap.mean()
+                taken[idx] = 1.0
         if c.bc_weight > 0:
             if self.actor_ref is None:  # the actor as it starts to learn
                 self.actor_ref = copy.deepcopy(self.actor).requires_grad_(False)
             with torch.no_grad():
                 mu_ref = self.actor_ref.deterministic(obs)
             gap = (mu - mu_ref).pow(2).sum(-1)
-            keep = torch.ones_like(gap) if acts is None else 1.0 - acts
+            keep = 1.0 - taken
             out = out + c.bc_weight * q_scale * (gap * keep).sum() / keep.sum().clamp(min=1)
         return out
 

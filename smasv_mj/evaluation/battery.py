@@ -337,6 +337,7 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
         r_fm = [r for r in r_fm if r is not None]
         comp = [t["compliance"] for _, t in rows if t["compliance"] is not None]
         so = [t["stand_on"] for _, t in rows if "stand_on" in t]
+        alone = [s for s in so if not s.get("with_give_way_duty", False)]
         out[key] = {
             "episodes": len(eps),
             "encounters": len(rows),
@@ -355,6 +356,8 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
             "stand_on_encounters": len(so),
             "stand_on_held_share": _rate([s["held"] for s in so]),
             "stand_on_deviation_median_deg": _pct([s["max_deviation_deg"] for s in so], 50),
+            "stand_on_only_encounters": len(alone),
+            "stand_on_only_held_share": _rate([s["held"] for s in alone]),
         }
     return out
 
@@ -377,9 +380,9 @@ def report_markdown(res: dict) -> str:
     head = (
         "| {g} | episodes | encounters | collision | arrived | CPA median, nm | CPA p10, nm "
         "| CPA >= 0.5 nm | 1st manoeuvre stbd / port / none | 1st at, min | range then, nm "
-        "| compliance | stand-on held (n) | stand-on dev., deg |"
+        "| compliance | stand-on held (n) | held, no give-way duty too (n) | stand-on dev., deg |"
     )
-    sep = "|---" * 14 + "|"
+    sep = "|---" * 15 + "|"
 
     def rows(table):
         for key, a in table.items():
@@ -388,6 +391,11 @@ def report_markdown(res: dict) -> str:
                 if not a["stand_on_encounters"]
                 else f"{pc(a['stand_on_held_share'])} ({a['stand_on_encounters']})"
             )
+            so_only = (
+                "–"
+                if not a["stand_on_only_encounters"]
+                else f"{pc(a['stand_on_only_held_share'])} ({a['stand_on_only_encounters']})"
+            )
             dev = a["stand_on_deviation_median_deg"]
             yield (
                 f"| {key} | {a['episodes']} | {a['encounters']} | {pc(a['collision_rate'])} | "
@@ -395,7 +403,8 @@ def report_markdown(res: dict) -> str:
                 f"{pc(a['cpa_safe_share'])} | {pc(a['first_starboard_share'])} / "
                 f"{pc(a['first_port_share'])} / {pc(a['first_none_share'])} | "
                 f"{mins(a['first_time_median_s'])} | {nm(a['first_range_median_m'])} | "
-                f"{f2(a['compliance_mean'])} | {so} | {'–' if dev is None else f'{dev:.1f}'} |"
+                f"{f2(a['compliance_mean'])} | {so} | {so_only} | "
+                f"{'–' if dev is None else f'{dev:.1f}'} |"
             )
 
     o = res["overall"]
@@ -408,7 +417,9 @@ def report_markdown(res: dict) -> str:
         f"{o['traffic_contacts']}. First manoeuvre: the own ship's heading parts from the same "
         f"episode's with no target by more than {res['manoeuvre_threshold_deg']:.0f} deg "
         "(starboard positive); stand-on held: that deviation stayed within the threshold until "
-        "action was permitted (range <= 1 nm or TCPA <= 4 min).",
+        'action was permitted (range <= 1 nm or TCPA <= 4 min); "no give-way duty too": '
+        "over the stand-on encounters during which the own ship did not also have to keep out "
+        "of the way of another target (Rule 17(a)(i) and Rules 13-16 then pull apart).",
         "",
         "## Per episode type",
         "",

@@ -19,6 +19,11 @@ compare the own ship's headings at equal times:
   sample after risk appears where range <= ``r_stand_on_act_m`` (1 nm) or TCPA <=
   ``t_stand_on_act_s`` (4 min), the same moment :func:`smasv_mj.colregs.score_encounter`
   permits action from. *Held* means ``|dev|`` stayed within the manoeuvre threshold.
+  A stand-on encounter is *conflicting* (``with_give_way_duty``) when the own ship also had
+  to keep out of the way of another target during it (that target's encounter has the
+  give-way role, risk with it began before this one's action became permitted and its CPA
+  came after risk with this one began): Rule 17(a)(i) and Rules 13-16 then ask for
+  opposite things, so the held share is also reported over the encounters without one.
 
 The twin world (:func:`twin_environment`) of a scenario is its file without the
 ``[[targets]]`` (:func:`~smasv_mj.evaluation.scenario_files.without_targets`): target
@@ -100,6 +105,7 @@ class StandOnHold:
     """How the own ship stood on for one target before the give-way vessel plainly failed."""
 
     target: str
+    t_risk_s: float | None  # when risk with the target first appeared (None: never)
     t_critical_s: float | None  # when action became permitted (None: never before CPA)
     max_deviation_rad: float  # largest |dev| before then
     max_speed_change: float  # largest |u / u_twin - 1| before then
@@ -108,6 +114,7 @@ class StandOnHold:
     def as_dict(self) -> dict:
         return {
             "target": self.target,
+            "t_risk_s": self.t_risk_s,
             "t_critical_s": self.t_critical_s,
             "max_deviation_deg": math.degrees(self.max_deviation_rad),
             "max_speed_change": self.max_speed_change,
@@ -126,15 +133,15 @@ def stand_on_hold(
     n = len(t)
     mask = rec.sailing_or_last(target)[:n]
     own, tgt = rec.ships[OWN_SHIP][:n], rec.ships[target][:n]
-    k_crit = None
-    risk_seen = False
+    k_crit = k_risk = None
     for k in np.flatnonzero(mask):
         o, g = ShipState(*own[k]), ShipState(*tgt[k])
         rng = math.hypot(g.north - o.north, g.east - o.east)
-        risk_seen = risk_seen or collision_risk(
+        if k_risk is None and collision_risk(
             o, g, safe_distance_m=p.safe_distance_m, horizon_s=p.horizon_s
-        )
-        if not risk_seen:
+        ):
+            k_risk = int(k)
+        if k_risk is None:
             continue
         _, tcpa = cpa(o, g)
         if rng <= p.r_stand_on_act_m or tcpa <= p.t_stand_on_act_s:
@@ -148,6 +155,7 @@ def stand_on_hold(
     max_du = float(np.abs(u[before] / u0[before] - 1.0).max()) if end > 0 else 0.0
     return StandOnHold(
         target,
+        None if k_risk is None else float(t[k_risk]),
         None if k_crit is None else float(t[k_crit]),
         max_dev,
         max_du,
@@ -168,7 +176,26 @@ def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
         if enc.role == "stand_on":
             a["stand_on"] = stand_on_hold(rec, free, enc.target).as_dict()
         rows.append(a)
+    for a in rows:
+        if "stand_on" in a:
+            a["stand_on"]["with_give_way_duty"] = give_way_duty_during(a, rows)
     return fm.as_dict(), rows
+
+
+def give_way_duty_during(stand_on_row: dict, rows: list[dict]) -> bool:
+    """Whether the own ship had to keep out of the way of another target while it stood on
+    for ``stand_on_row``'s (module docstring: a *conflicting* stand-on encounter)."""
+    so = stand_on_row["stand_on"]
+    if so["t_risk_s"] is None:
+        return False
+    until = so["t_critical_s"] if so["t_critical_s"] is not None else stand_on_row["t_cpa_s"]
+    for other in rows:
+        if other is stand_on_row or other["role"] != "give_way":
+            continue
+        began = other.get("detected_at_s")
+        if began is not None and began <= until and other["t_cpa_s"] >= so["t_risk_s"]:
+            return True
+    return False
 
 
 def twin_environment(task: str, seed: int | None = None, folder=None, **task_kwargs):

@@ -198,6 +198,76 @@ class ColregsTeacher:
             out[g[name] & g["present"]] = kind
         return out
 
+    def _duties(self, g: dict[str, np.ndarray]):
+        """Per observed ship (masks, (n, slots)): ``risk`` of collision (judged on the route),
+        ``must_act`` (Rule 17(a)(ii) reached), ``threat`` (a ship the own ship must act for
+        now) and ``hold`` (one it stands on for, Rule 17(a)(i))."""
+        tr, present, d, dcpa, tcpa = g["tr"], g["present"], g["d"], g["dcpa"], g["tcpa"]
+        overtaking, overtaken, head_on = g["overtaking"], g["overtaken"], g["head_on"]
+        give_way_cross, stand_on_cross = g["give_way_cross"], g["stand_on_cross"]
+        risk = (
+            present
+            & (d <= self.radar_m)
+            & ((d < self.s1) | ((dcpa < self.clear_m) & (tcpa >= 0.0) & (tcpa <= self.horizon_s)))
+        )
+        # Rule 17(a)(ii) on the present track's TCPA (the observation's), as evaluation reads it.
+        tcpa_now = tr[:, :, 9] * self.tcpa_scale_s
+        must_act = (dcpa < self.s1) & ((d <= self.act_range_m) | (tcpa_now <= self.act_tcpa_s))
+        stand_on = stand_on_cross | overtaken
+        threat = risk & (
+            overtaking | head_on | give_way_cross | ((stand_on_cross | overtaken) & must_act)
+        )
+        hold = risk & stand_on & ~must_act
+        return risk, must_act, threat, hold
+
+    def stand_on(self, obs) -> np.ndarray:
+        """``(N,)`` bool: states where the own ship stands on (Rule 17(a)(i): risk with a ship
+        that must keep out of its way, Rule 17(a)(ii) not reached) and no observed ship asks
+        it to act: the states where the Rules ask it to behave as if that ship were not
+        there (what evaluation's stand-on hold measures against the no-target twin)."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        g = self._geometry(obs)
+        _, _, threat, hold = self._duties(g)
+        return hold.any(axis=1) & ~threat.any(axis=1)
+
+    def without_traffic(self, obs) -> np.ndarray:
+        """The observations ``obs`` (N, obs_dim) as the own ship would see them with every
+        observed ship left out: the traffic rows zeroed and each lidar beam that returns from
+        one of them (its ray passes within half a ship length of the ship's position and its
+        range ends there) reset to no hit, its ``proximity`` with it. An obstacle behind such
+        a ship stays hidden: the reset reads open water."""
+        from smasv_mj.scene.hull import BEAM_SPACING_RAD, N_BEAMS
+        from smasv_mj.tasks.navigation import BEAM_HULL_EXTENT_M, PROXIMITY_SCALE_M
+
+        if "lidar" not in self._slice:
+            raise ValueError("ColregsTeacher.without_traffic needs the 'lidar' observation")
+        out = np.array(np.atleast_2d(obs), dtype=np.float64)
+        g = self._geometry(out)
+        theta = np.arange(N_BEAMS) * BEAM_SPACING_RAD  # clockwise from the bow
+        ux, uy = np.cos(theta), np.sin(theta)  # own frame: x ahead, y to starboard
+        px, py = g["px"][:, :, None], g["py"][:, :, None]  # (n, slots, 1)
+        along = px * ux + py * uy
+        across = np.abs(-px * uy + py * ux)
+        half = 0.5 * self.length_m
+        lidar = out[:, self._slice["lidar"]]
+        r = lidar * self.radar_m
+        hit = (
+            g["present"][:, :, None]
+            & (along > 0.0)
+            & (across <= half)
+            & (r[:, None, :] >= along - 2.0 * half)
+            & (r[:, None, :] <= along + half)
+        ).any(axis=1)  # (n, beams)
+        lidar[hit] = 1.0
+        out[:, self._slice["lidar"]] = lidar
+        if "proximity" in self._slice:
+            free = np.exp(-np.maximum(self.radar_m - BEAM_HULL_EXTENT_M, 0.0) / PROXIMITY_SCALE_M)
+            prox = out[:, self._slice["proximity"]]
+            prox[hit] = np.broadcast_to(free, prox.shape)[hit]
+            out[:, self._slice["proximity"]] = prox
+        out[:, self._slice["traffic"]] = 0.0
+        return out
+
     def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """``(action (N, 1) in [-1, 1], acts (N,) bool)``: the teacher's rudder and whether
         the Rules ask the own ship to act in that state (elsewhere the action is 0 and
@@ -216,22 +286,10 @@ class ColregsTeacher:
         if rows.size == 0:
             return (action[0], acts[0]) if single else (action, acts)
         g = self._geometry(obs[rows])
-        tr, present, d, dcpa, tcpa = g["tr"], g["present"], g["d"], g["dcpa"], g["tcpa"]
-        chi_r, s_own, vel = g["chi_r"], g["s_own"], g["vel"]
+        present, d, chi_r, s_own, vel = g["present"], g["d"], g["chi_r"], g["s_own"], g["vel"]
         px, py, vtx, vty, beta_r = g["px"], g["py"], g["vtx"], g["vty"], g["beta_r"]
-        overtaking, overtaken, head_on = g["overtaking"], g["overtaken"], g["head_on"]
-        give_way_cross, stand_on_cross = g["give_way_cross"], g["stand_on_cross"]
-        risk = (
-            present
-            & (d <= self.radar_m)
-            & ((d < self.s1) | ((dcpa < self.clear_m) & (tcpa >= 0.0) & (tcpa <= self.horizon_s)))
-        )
-        # Rule 17(a)(ii) on the present track's TCPA (the observation's), as evaluation reads it.
-        tcpa_now = tr[:, :, 9] * self.tcpa_scale_s
-        must_act = (dcpa < self.s1) & ((d <= self.act_range_m) | (tcpa_now <= self.act_tcpa_s))
-        threat = risk & (
-            overtaking | head_on | give_way_cross | ((stand_on_cross | overtaken) & must_act)
-        )
+        overtaken = g["overtaken"]
+        _, _, threat, _ = self._duties(g)
         any_threat = threat.any(axis=1)
         if not any_threat.any():
             return (action[0], acts[0]) if single else (action, acts)
