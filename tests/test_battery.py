@@ -121,6 +121,9 @@ def test_battery_reads_no_manoeuvre_for_the_autopilot_and_starboard_for_a_starbo
         assert t["cpa_m"] == pytest.approx(miss, abs=60.0)
     (so,) = auto["episodes"][1]["targets"]
     assert so["stand_on"]["held"]  # the autopilot never leaves its course
+    assert not so["stand_on"]["with_give_way_duty"]  # one target: no duty pulls against it
+    assert auto["overall"]["stand_on_only_encounters"] == 1
+    assert auto["overall"]["stand_on_only_held_share"] == 1.0
     turner = run_battery(_Source(), 1, seed=3, log=lambda *_: None, types=types)
     head_on = turner["episodes"][0]
     assert head_on["first_manoeuvre"]["side"] == "starboard"

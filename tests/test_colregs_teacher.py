@@ -326,3 +326,102 @@ def test_vectorised_classification_agrees_with_the_colregs_module(teacher):
         (g, e) for g, e, a in zip(got, expected, agree, strict=True) if not a
     ][:5]
     assert {e for e in expected} >= set(Encounter) - {Encounter.NONE}  # every type was drawn
+
+
+# --------------------------------------------------------------------------- standing on
+def test_stand_on_states_are_those_before_rule_17_a_ii(teacher):
+    far_port = at(3.0, -45.0, 90.0, 12.0)  # crossing from port: the other ship gives way
+    near_port = at(0.9, -45.0, 90.0, 12.0)  # within 1 nm, still on collision course
+    stbd = at(3.0, 45.0, 270.0, 12.0)  # crossing from starboard: the own ship gives way
+    batch = np.stack(
+        [observation(), observation([far_port]), observation([near_port]), observation([stbd])]
+    )
+    assert teacher.stand_on(batch).tolist() == [False, True, False, False]
+    # A give-way duty to another ship overrides standing on (the teacher acts there).
+    both = observation([far_port, stbd])
+    assert not teacher.stand_on(both)[0] and teacher(both)[1]
+
+
+def test_without_traffic_clears_only_the_beams_that_return_from_a_ship(teacher):
+    from smasv_mj.tasks.navigation import BEAM_HULL_EXTENT_M, PROXIMITY_SCALE_M
+
+    ahead = at(0.3, 0.0, 180.0, 12.0)  # 556 m dead ahead: beam 0 returns from its hull
+    obs = observation([ahead])
+    lid = slice(3, 27)
+    prox = slice(27, 51)
+    lidar = np.ones(24)
+    lidar[0] = (nm_to_m(0.3) - 40.0) / RADAR  # the ship's near side
+    lidar[6] = 500.0 / RADAR  # a cylinder abeam to starboard, nothing to do with the ship
+    obs[lid] = lidar
+    gap = np.maximum(lidar * RADAR - BEAM_HULL_EXTENT_M, 0.0)
+    obs[prox] = np.exp(-gap / PROXIMITY_SCALE_M)
+    free = teacher.without_traffic(obs)[0]
+    assert free[lid][0] == 1.0 and free[lid][6] == obs[lid][6]
+    assert np.array_equal(free[lid][7:], obs[lid][7:])
+    assert free[prox][0] < obs[prox][0] and free[prox][6] == obs[prox][6]
+    assert not free[-30:].any()  # the traffic rows are gone
+    # A beam that reads much shorter than the ship (something nearer on the same bearing)
+    # is not the ship's: it stays.
+    obs[lid.start] = 100.0 / RADAR
+    assert teacher.without_traffic(obs)[0][lid][0] == obs[lid][0]
+
+
+def test_sac_hold_term_pulls_the_actor_to_its_own_no_ship_action():
+    from smasv_mj.agents.sac import SAC, SACConfig
+
+    torch.manual_seed(0)
+    obs_dim = 4
+    gen = torch.Generator().manual_seed(3)
+    obs = torch.randn(128, obs_dim, generator=gen)
+    obs[:, 1] *= 3.0  # the "ship" input: the reward makes the action follow it
+    act = torch.rand(128, 1, generator=gen) * 2 - 1
+    rew = (act[:, 0] * obs[:, 1]).clamp(-3, 3)
+
+    class FakeTeacher:  # stands on where x0 > 0; with no ship, x1 reads 0
+        def __call__(self, x):
+            return np.zeros((len(x), 1)), np.zeros(len(x), dtype=bool)
+
+        def stand_on(self, x):
+            return x[:, 0] > 0
+
+        def without_traffic(self, x):
+            out = np.array(x)
+            out[:, 1] = 0.0
+            return out
+
+    gaps = {}
+    for w in (0.0, 5.0):
+        agent = SAC(
+            obs_dim,
+            1,
+            SACConfig(hold_weight=w, batch_size=128, learning_starts=0, **SMALL),
+            "cpu",
+            0,
+        )
+        agent.teacher = FakeTeacher()
+        for _ in range(300):
+            agent.update(obs, act, rew, obs, torch.zeros(128))
+        free = obs.clone()
+        free[:, 1] = 0.0
+        with torch.no_grad():
+            gap = (agent.actor.deterministic(obs) - agent.actor.deterministic(free)).abs()[:, 0]
+        m = obs[:, 0] > 0
+        gaps[w] = (float(gap[m].mean()), float(gap[~m].mean()))
+    # Where it stands on, the actor ignores the ship input; elsewhere it still follows it.
+    assert gaps[0.0][0] > 0.2
+    assert gaps[5.0][0] < 0.5 * gaps[0.0][0]
+    assert gaps[5.0][0] < 0.5 * gaps[5.0][1], gaps
+
+
+def test_sac_hold_weight_is_validated_and_needs_a_teacher():
+    from smasv_mj.agents.common import ConfigError
+    from smasv_mj.agents.sac import SAC, SACConfig
+
+    with pytest.raises((ConfigError, ValueError), match="hold_weight"):
+        SACConfig(hold_weight=-1.0).validate()
+    agent = SAC(
+        4, 1, SACConfig(hold_weight=1.0, batch_size=8, learning_starts=0, **SMALL), "cpu", 0
+    )
+    x = torch.zeros(8, 4)
+    with pytest.raises(RuntimeError, match="hold_weight"):
+        agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.zeros(8))

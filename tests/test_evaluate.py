@@ -172,6 +172,25 @@ def test_stand_on_hold_measures_the_deviation_before_action_is_permitted():
     assert np.degrees(so_late.max_deviation_rad) < 1.0
 
 
+def test_a_stand_on_encounter_during_a_give_way_duty_is_marked_conflicting():
+    from smasv_mj.evaluation.counterfactual import give_way_duty_during
+
+    so = {"target": "ts01", "role": "stand_on", "t_cpa_s": 900.0,
+          "stand_on": {"t_risk_s": 100.0, "t_critical_s": 600.0}}  # fmt: skip
+    during = {"target": "ts02", "role": "give_way", "detected_at_s": 300.0, "t_cpa_s": 700.0}
+    before = {"target": "ts03", "role": "give_way", "detected_at_s": 0.0, "t_cpa_s": 80.0}
+    after = {"target": "ts04", "role": "give_way", "detected_at_s": 650.0, "t_cpa_s": 1000.0}
+    other_stand_on = {"target": "ts05", "role": "stand_on", "detected_at_s": 0.0, "t_cpa_s": 700.0}
+    assert give_way_duty_during(so, [so, during])
+    assert not give_way_duty_during(so, [so, before, after, other_stand_on])
+    # No critical moment before the CPA: the window runs to the CPA.
+    so_open = {**so, "stand_on": {"t_risk_s": 100.0, "t_critical_s": None}}
+    assert give_way_duty_during(so_open, [so_open, after])
+    # Never at risk: nothing to hold, no conflict.
+    so_none = {**so, "stand_on": {"t_risk_s": None, "t_critical_s": None}}
+    assert not give_way_duty_during(so_none, [so_none, during])
+
+
 def test_one_rollout_gives_the_same_episode_through_dm_control_and_gymnasium():
     from smasv_mj.tasks.gym import make
 
