@@ -100,8 +100,9 @@ def test_runs_that_do_not_get_there_say_not_reached_and_why(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "not reached (max_steps 90)" in text and "reached 0/2; not reached by any seed" in text
 
-    code, res = _solve(tmp_path, "--config", str(base), "--budget-min", "1e-9")
+    code, res = _solve(tmp_path, "--config", str(base), "--budget-min", "1e-9", "--first-seed", "5")
     assert code == 0 and {r["why_not"] for r in res} == {"budget"}
+    assert [r["seed"] for r in res] == [5, 6]
     assert all(r["checks"] == [] for r in res)
 
 

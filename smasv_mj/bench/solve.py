@@ -42,7 +42,13 @@ VALIDATION_STREAM = 3
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from smasv_mj.parallel import add_ray_argument
 
-    p.add_argument("--seeds", type=int, default=3, help="seeds 1..N per configuration")
+    p.add_argument("--seeds", type=int, default=3, help="N seeds per configuration")
+    p.add_argument(
+        "--first-seed",
+        type=int,
+        default=1,
+        help="seeds FIRST..FIRST+N-1 (default 1): one seed per process, side by side",
+    )
     p.add_argument(
         "--budget-min", type=float, default=60.0, help="wall-time budget per run, minutes"
     )
@@ -167,6 +173,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.seeds < 1 or args.validation_episodes < 1 or args.check_every < 1:
         raise InputError("--seeds, --validation-episodes and --check-every must be >= 1")
+    if args.first_seed < 0:
+        raise InputError(f"--first-seed must be >= 0, got {args.first_seed}")
     if not (0 < args.target <= 1) or args.budget_min <= 0 or args.max_steps < 1:
         raise InputError("--target in (0, 1], --budget-min > 0, --max-steps >= 1")
     configs = [args.config, *args.candidate]
@@ -182,7 +190,7 @@ def main(args: argparse.Namespace) -> int:
     }
     jobs = []
     for k, config in enumerate(configs):
-        for seed in range(1, args.seeds + 1):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             overrides = {
                 "task": args.task,
                 "seed": seed,
