@@ -44,17 +44,15 @@ def fixed_batch(n=64, seed=0):
     rew = torch.randn(n, generator=g)
     nxt = torch.randn(n, OBS, generator=g)
     term = (torch.rand(n, generator=g) < 0.1).float()
-    return obs, act, rew, nxt, term
+    return obs, act, rew, nxt, 0.99 * (1 - term)  # the replay memory's discount γ·(1 − term)
 
 
 def critic_loss(agent: SAC, batch) -> float:
-    obs, act, rew, nxt, term = batch
+    obs, act, rew, nxt, discount = batch
     with torch.no_grad():
         alpha = agent.log_alpha.exp()
         na, nlp = agent.actor.sample(nxt)
-        target = rew + agent.config.gamma * (1 - term) * (
-            agent.critic_target(nxt, na).min(0).values - alpha * nlp
-        )
+        target = rew + discount * (agent.critic_target(nxt, na).min(0).values - alpha * nlp)
         return float(0.5 * (agent.critic(obs, act) - target).pow(2).mean(1).sum())
 
 
@@ -335,7 +333,7 @@ def test_switching_the_averaged_actor_on_at_resume_starts_it_at_the_online_actor
 
 
 def test_caps_regulariser_smooths_the_deterministic_actor_on_a_fixed_batch():
-    obs, act, rew, nxt, term = fixed_batch()
+    obs, act, rew, nxt, discount = fixed_batch()
 
     def roughness(agent):
         with torch.no_grad():
@@ -346,8 +344,8 @@ def test_caps_regulariser_smooths_the_deterministic_actor_on_a_fixed_batch():
     caps = SAC(OBS, ACT, tiny_config("sac", policy_lr=1e-3, caps_temporal=5.0), CPU, seed=0)
     assert roughness(plain) == roughness(caps)  # same initial actor
     for _ in range(60):
-        lp = plain.update(obs, act, rew, nxt, term)
-        lc = caps.update(obs, act, rew, nxt, term)
+        lp = plain.update(obs, act, rew, nxt, discount)
+        lc = caps.update(obs, act, rew, nxt, discount)
     assert roughness(caps) < 0.5 * roughness(plain)
     smooth = "losses/smoothness"
     assert float(lp[smooth]) == 0.0 and float(lc[smooth]) > 0.0

@@ -25,9 +25,9 @@ def test_analytic_update_flops_equal_torchs_count_of_the_executed_matmuls():
         seed=0,
     )
     obs, act = torch.randn(batch, obs_dim), torch.rand(batch, act_dim) * 2 - 1
-    rew, term = torch.randn(batch), torch.zeros(batch)
+    rew, discount = torch.randn(batch), torch.full((batch,), 0.99)
     with FlopCounterMode(display=False) as counter:
-        agent.update(obs, act, rew, obs, term)
+        agent.update(obs, act, rew, obs, discount)
     expected = sac_update_flops(obs_dim, act_dim, (256, 256), (256, 256, 256, 256), batch)
     assert counter.get_total_flops() == expected
 

@@ -266,7 +266,7 @@ def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
         )
         agent.teacher = fake_teacher
         for _ in range(200):
-            losses = agent.update(obs, act, rew, obs, torch.zeros(64))
+            losses = agent.update(obs, act, rew, obs, torch.full((64,), 0.99))
         assert (float(losses["losses/bc"]) > 0) == (w > 0)
         with torch.no_grad():
             mu = agent.actor.deterministic(obs)[:, 0]
@@ -283,7 +283,7 @@ def test_sac_teacher_weight_needs_a_teacher():
     )
     x = torch.zeros(8, 4)
     with pytest.raises(RuntimeError, match="teacher"):
-        agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.zeros(8))
+        agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.full((8,), 0.99))
 
 
 def test_update_every_halves_the_updates():

@@ -132,9 +132,9 @@ def test_budget_stop_then_resume_continues_step_counter_and_replay_memory(tmp_pa
     buf1, buf2 = c1["agent"]["buffer"], c2["agent"]["buffer"]
     assert buf1["size"] == 300 and buf2["size"] == 700
     assert torch.equal(buf2["obs"][:300], buf1["obs"])  # the old memory is kept, not refilled
-    # Pendulum's time limit at step 200 is a truncation: stored as not terminated, with the
-    # true final observation as s' (not the next episode's first observation).
-    assert float(buf1["term"].sum()) == 0.0
+    # Pendulum's time limit at step 200 is a truncation: stored as not terminated (discount
+    # γ, not 0), with the true final observation as s' (not the next episode's first one).
+    assert bool((buf1["discount"] == np.float32(0.99)).all())
     assert not torch.equal(buf1["next_obs"][199], buf1["obs"][200])
     assert torch.equal(buf1["next_obs"][198], buf1["obs"][199])
     assert c2["agent"]["updates"] == c1["agent"]["updates"] + 400

@@ -54,7 +54,7 @@ def test_the_behaviour_cloning_term_holds_the_actor_near_its_start():
         act = torch.rand(32, 1, generator=gen) * 2 - 1
         rew = act[:, 0] * 5.0  # the critic learns that +1 pays: the actor is pulled there
         for _ in range(150):
-            losses = agent.update(obs, act, rew, obs, torch.zeros(32))
+            losses = agent.update(obs, act, rew, obs, torch.full((32,), 0.99))  # γ, no end
         assert ("losses/bc" in losses) and (float(losses["losses/bc"]) > 0) == (w > 0)
         moved[w] = sum(
             float((p.detach() - q).pow(2).sum())

@@ -5,7 +5,8 @@ N environment workers, each its own process (multiprocessing's *spawn* context, 
 thread), step their own copy of the task with their own copy of the actor and send the
 transitions to the learner, which stores them and updates exactly as the synchronous loop does:
 ``agent.observe`` per transition, so the update-to-data ratio is the agent's
-``updates_per_step`` setting whatever the workers' speed.
+``updates_per_step`` setting whatever the workers' speed (with the worker as its ``stream``:
+the n-step returns of ``n_step`` > 1 sum each worker's own episode).
 
 The exchange goes in rounds and is deterministic. At the start of round r the learner sends
 every worker the actor's current weights (and whether the warm-up's uniformly random actions
@@ -203,7 +204,7 @@ def collect_loop(trainer, logs, stop) -> int:
                     continue
                 check_finite("observation", next_obs, trainer.global_step)
                 check_finite("reward", reward, trainer.global_step)
-                out = agent.observe(obs, action, reward, next_obs, term, trunc)
+                out = agent.observe(obs, action, reward, next_obs, term, trunc, w)  # w: stream
                 if out is not None:
                     trainer._losses = out
                 trainer.global_step += 1

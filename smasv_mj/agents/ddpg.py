@@ -60,11 +60,13 @@ class DDPG(OffPolicyAgent):
         a = a + self.config.exploration_noise * self.rng.standard_normal(self.act_dim)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
-    def update(self, obs, act, rew, next_obs, term) -> dict[str, torch.Tensor]:
+    def update(self, obs, act, rew, next_obs, discount) -> dict[str, torch.Tensor]:
+        """One DDPG update on a batch (``discount`` = γ^k (1 − terminated), the replay
+        memory's); returns its detached losses by name."""
         c = self.config
         with torch.no_grad():
             q_next = self.critic_target(next_obs, self.actor_target(next_obs))[0]
-            target = rew + c.gamma * (1.0 - term) * q_next
+            target = rew + discount * q_next
         q = self.critic(obs, act)[0]
         qf_loss = 0.5 * (q - target).pow(2).mean()
         self.q_opt.zero_grad(set_to_none=True)

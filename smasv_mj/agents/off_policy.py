@@ -4,8 +4,12 @@ the common settings and their validation, and Polyak averaging (after Stable-Bas
 
 A subclass builds its networks in ``__init__`` after ``super().__init__`` (``Agent`` seeds
 torch's global generator with the run's seed, so the initial weights depend on the seed alone),
-acts after the warm-up in ``_explore`` and learns in ``update(obs, act, rew, next_obs, term)``,
-which returns its losses by name (TensorBoard tags).
+acts after the warm-up in ``_explore`` and learns in ``update(obs, act, rew, next_obs,
+discount)``, which returns its losses by name (TensorBoard tags). Its target is
+rew + discount·V(next_obs): with ``n_step`` = n the memory holds n-step transitions (Sutton &
+Barto 2018 §7.1; Hessel et al. 2018), rew the γ-discounted sum of k ≤ n scaled rewards,
+next_obs the state k steps on and discount = γ^k·(1 − terminated); n = 1 is the one-step target
+r + γ(1 − terminated)·V(s').
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import numpy as np
 import torch
 
 from smasv_mj.agents.base import Agent
-from smasv_mj.agents.buffer import ReplayBuffer
+from smasv_mj.agents.buffer import NStepReturns, ReplayBuffer
 from smasv_mj.agents.common import field, require, require_reward_scale, reward_scale_field
 
 
@@ -45,6 +49,12 @@ class OffPolicyConfig:
         "ratio, so more episodes are seen per hour of learner time (1: the paper's one per step)",
     )
     policy_frequency: int = field(1, "actor update every this many critic updates")
+    n_step: int = field(
+        1,
+        "rewards summed per stored transition (n-step returns): the target is "
+        "Σ_{i<k} γ^i r_i + γ^k V(s_k), k = n or fewer where the episode ends, without the "
+        "V term after a termination (1: the paper's one-step target)",
+    )
     reward_scale: float = reward_scale_field()
 
     def validate(self) -> None:
@@ -65,6 +75,7 @@ class OffPolicyConfig:
         require(self.updates_per_step >= 1, "updates_per_step must be >= 1")
         require(self.update_every >= 1, "update_every must be >= 1")
         require(self.policy_frequency >= 1, "policy_frequency must be >= 1")
+        require(self.n_step >= 1, f"n_step must be >= 1 (1: one-step returns), got {self.n_step}")
         require_reward_scale(self.reward_scale)
 
 
@@ -81,6 +92,7 @@ class OffPolicyAgent(Agent):
     def __init__(self, obs_dim, act_dim, config: OffPolicyConfig, device, seed: int):
         super().__init__(obs_dim, act_dim, config, device, seed)
         self.buffer = ReplayBuffer(obs_dim, act_dim, config.buffer_size)
+        self.nstep = NStepReturns(config.n_step, config.gamma)
 
     # --- acting -----------------------------------------------------------------------------
     def explore(self, obs: np.ndarray) -> np.ndarray:
@@ -93,11 +105,18 @@ class OffPolicyAgent(Agent):
         raise NotImplementedError
 
     # --- learning ---------------------------------------------------------------------------
-    def observe(self, obs, action, reward, next_obs, terminated, truncated):
+    def observe(self, obs, action, reward, next_obs, terminated, truncated, stream: int = 0):
         """Store the transition (reward scaled; truncation is not termination) and, after the
-        warm-up, run ``updates_per_step`` updates on uniform minibatches; their last losses."""
+        warm-up, run ``updates_per_step`` updates on uniform minibatches; their last losses.
+
+        With ``n_step`` > 1 the memory gets the n-step transitions this one completes (the
+        episode's last n − 1 when it ends); ``stream`` names the episode source where several
+        interleave (collector workers), so that their episodes stay apart."""
         c = self.config
-        self.buffer.add(obs, action, reward * c.reward_scale, next_obs, terminated)
+        for t in self.nstep.push(
+            obs, action, reward * c.reward_scale, next_obs, terminated, truncated, stream
+        ):
+            self.buffer.add(*t)
         self.env_steps += 1
         if self.env_steps < c.learning_starts or len(self.buffer) < c.batch_size:
             return None
@@ -107,12 +126,22 @@ class OffPolicyAgent(Agent):
             losses = self.update(*self.buffer.sample(self.rng, c.batch_size, self.device))
         return losses
 
-    def update(self, obs, act, rew, next_obs, term) -> dict[str, torch.Tensor]:
+    def interrupt_episode(self) -> None:
+        """The loop abandons its episodes (after a resume): their pending n-step transitions
+        go into the memory, truncated there (bootstrapping from the last observation)."""
+        for t in self.nstep.flush():
+            self.buffer.add(*t)
+
+    def update(self, obs, act, rew, next_obs, discount) -> dict[str, torch.Tensor]:
         raise NotImplementedError
 
     # --- checkpoint -------------------------------------------------------------------------
     def _extra_state(self) -> dict[str, Any]:
-        return {"buffer": self.buffer.state_dict()}
+        return {"buffer": self.buffer.state_dict(), "nstep": self.nstep.state_dict()}
 
     def _load_extra_state(self, state: dict[str, Any]) -> None:
-        self.buffer.load_state_dict(state["buffer"])
+        buffer = state["buffer"]
+        if "discount" not in buffer:  # written before n-step returns: one-step, with term
+            buffer = {**buffer, "discount": self.config.gamma * (1.0 - buffer["term"])}
+        self.buffer.load_state_dict(buffer)
+        self.nstep.load_state_dict(state.get("nstep", {"streams": []}))

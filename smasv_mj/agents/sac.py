@@ -2,7 +2,9 @@
 
 - twin critics Q1, Q2 (4×256 ReLU each) and their Polyak-averaged targets;
 - soft Bellman target B = r + γ (1 − terminated) [min_j Q̄_j(s', a') − α log π(a'|s')],
-  a' ~ π(·|s'); truncation is not termination, so time-limit ends bootstrap;
+  a' ~ π(·|s'); truncation is not termination, so time-limit ends bootstrap; with
+  ``n_step`` = n, r is the γ-discounted sum of k ≤ n rewards, s' the state k steps on and
+  γ (1 − terminated) becomes the sampled discount γ^k (1 − terminated) (off_policy.py);
 - actor 2×256 ReLU, tanh-squashed Gaussian, L_π = E[α log π(a|s) − min_j Q_j(s, a)];
 - automatic temperature L(α) = E[−α (log π(a|s) + H0)], H0 = −dim(A), optimising log α:
   when the entropy −log π is below H0 the gradient raises α, above H0 it lowers it;
@@ -93,6 +95,11 @@ class SACConfig(OffPolicyConfig):
         for name in ("caps_temporal", "caps_spatial"):
             require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
         require(self.caps_sigma > 0, f"caps_sigma must be > 0, got {self.caps_sigma}")
+        require(
+            self.n_step == 1 or self.caps_temporal == 0,
+            "caps_temporal needs n_step = 1: its ‖μ(s) − μ(s')‖ is over one step, and with "
+            f"n_step = {self.n_step} the replayed s' is up to n_step steps on",
+        )
         require(self.actor_delay >= 0, f"actor_delay must be >= 0, got {self.actor_delay}")
         require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
         require(self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}")
@@ -148,15 +155,16 @@ class SAC(OffPolicyAgent):
         return a[0].cpu().numpy()
 
     # --- learning ---------------------------------------------------------------------------
-    def update(self, obs, act, rew, next_obs, term) -> dict[str, torch.Tensor]:
-        """One SAC update on a batch; returns its detached losses by name."""
+    def update(self, obs, act, rew, next_obs, discount) -> dict[str, torch.Tensor]:
+        """One SAC update on a batch (``discount`` = γ^k (1 − terminated), the replay memory's);
+        returns its detached losses by name."""
         c = self.config
         alpha = self.log_alpha.detach().exp()
 
         with torch.no_grad():
             next_a, next_logp = self.actor.sample(next_obs, self.gen)
             q_next = self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
-            target = rew + c.gamma * (1.0 - term) * q_next
+            target = rew + discount * q_next
 
         q = self.critic(obs, act)  # (2, batch)
         qf_loss = 0.5 * (q - target).pow(2).mean(1)  # (2,) the paper's ½(Q − B)²

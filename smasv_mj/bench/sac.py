@@ -93,8 +93,8 @@ def _ours(env, transitions, batch, device):
 
     cfg = SACConfig(batch_size=batch, buffer_size=len(transitions), learning_starts=0)
     agent = SAC(env.observation_space.shape[0], env.action_space.shape[0], cfg, device, seed=0)
-    for t in transitions:
-        agent.buffer.add(*t)
+    for obs, act, rew, nxt, term in transitions:
+        agent.buffer.add(obs, act, rew, nxt, cfg.gamma * (1.0 - term))
 
     def step(k):
         for _ in range(k):
