@@ -400,7 +400,7 @@ def test_sac_hold_term_pulls_the_actor_to_its_own_no_ship_action():
         )
         agent.teacher = FakeTeacher()
         for _ in range(300):
-            agent.update(obs, act, rew, obs, torch.zeros(128))
+            agent.update(obs, act, rew, obs, torch.full((128,), 0.99))
         free = obs.clone()
         free[:, 1] = 0.0
         with torch.no_grad():
@@ -424,4 +424,4 @@ def test_sac_hold_weight_is_validated_and_needs_a_teacher():
     )
     x = torch.zeros(8, 4)
     with pytest.raises(RuntimeError, match="hold_weight"):
-        agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.zeros(8))
+        agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.full((8,), 0.99))
