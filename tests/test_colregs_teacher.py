@@ -241,8 +241,16 @@ def _one_torch_thread():
     torch.set_num_threads(n)
 
 
-def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
+def _small_sac(obs_dim, teacher, **cfg):
+    """A small SAC learning from its first update, with ``teacher`` as its COLREGs teacher."""
     from smasv_mj.agents.sac import SAC, SACConfig
+
+    agent = SAC(obs_dim, 1, SACConfig(learning_starts=0, **SMALL, **cfg), "cpu", 0)
+    agent.teacher = teacher
+    return agent
+
+
+def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
 
     torch.manual_seed(0)
     obs_dim = 4
@@ -257,14 +265,7 @@ def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
 
     means = {}
     for w in (0.0, 5.0):
-        agent = SAC(
-            obs_dim,
-            1,
-            SACConfig(teacher_weight=w, batch_size=64, learning_starts=0, **SMALL),
-            "cpu",
-            0,
-        )
-        agent.teacher = fake_teacher
+        agent = _small_sac(obs_dim, fake_teacher, teacher_weight=w, batch_size=64)
         for _ in range(200):
             losses = agent.update(obs, act, rew, obs, torch.full((64,), 0.99))
         assert (float(losses["losses/bc"]) > 0) == (w > 0)
@@ -367,7 +368,6 @@ def test_without_traffic_clears_only_the_beams_that_return_from_a_ship(teacher):
 
 
 def test_sac_hold_term_pulls_the_actor_to_its_own_no_ship_action():
-    from smasv_mj.agents.sac import SAC, SACConfig
 
     torch.manual_seed(0)
     obs_dim = 4
@@ -391,14 +391,7 @@ def test_sac_hold_term_pulls_the_actor_to_its_own_no_ship_action():
 
     gaps = {}
     for w in (0.0, 5.0):
-        agent = SAC(
-            obs_dim,
-            1,
-            SACConfig(hold_weight=w, batch_size=128, learning_starts=0, **SMALL),
-            "cpu",
-            0,
-        )
-        agent.teacher = FakeTeacher()
+        agent = _small_sac(obs_dim, FakeTeacher(), hold_weight=w, batch_size=128)
         for _ in range(300):
             agent.update(obs, act, rew, obs, torch.full((128,), 0.99))
         free = obs.clone()
