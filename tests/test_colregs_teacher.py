@@ -259,13 +259,14 @@ def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
     act = torch.rand(64, 1, generator=gen) * 2 - 1
     rew = torch.zeros(64)
 
-    def fake_teacher(x):  # acts on the states with x0 > 0, asks for full starboard there
-        mask = x[:, 0] > 0
-        return np.where(mask[:, None], 1.0, 0.0), mask
+    class FakeTeacher:  # acts on the states with x0 > 0, asks for full starboard there
+        def label(self, x):
+            mask = x[:, 0] > 0
+            return np.where(mask[:, None], 1.0, 0.0), mask, np.zeros(len(x), dtype=bool)
 
     means = {}
     for w in (0.0, 5.0):
-        agent = _small_sac(obs_dim, fake_teacher, teacher_weight=w, batch_size=64)
+        agent = _small_sac(obs_dim, FakeTeacher(), teacher_weight=w, batch_size=64)
         for _ in range(200):
             losses = agent.update(obs, act, rew, obs, torch.full((64,), 0.99))
         assert (float(losses["losses/bc"]) > 0) == (w > 0)
@@ -338,6 +339,9 @@ def test_stand_on_states_are_those_before_rule_17_a_ii(teacher):
         [observation(), observation([far_port]), observation([near_port]), observation([stbd])]
     )
     assert teacher.stand_on(batch).tolist() == [False, True, False, False]
+    action, acts, stand_on = teacher.label(batch)  # the learner's one-pass reading
+    assert np.array_equal(stand_on, teacher.stand_on(batch))
+    assert np.array_equal(acts, teacher(batch)[1]) and np.array_equal(action, teacher(batch)[0])
     # A give-way duty to another ship overrides standing on (the teacher acts there).
     both = observation([far_port, stbd])
     assert not teacher.stand_on(both)[0] and teacher(both)[1]
@@ -378,11 +382,8 @@ def test_sac_hold_term_pulls_the_actor_to_its_own_no_ship_action():
     rew = (act[:, 0] * obs[:, 1]).clamp(-3, 3)
 
     class FakeTeacher:  # stands on where x0 > 0; with no ship, x1 reads 0
-        def __call__(self, x):
-            return np.zeros((len(x), 1)), np.zeros(len(x), dtype=bool)
-
-        def stand_on(self, x):
-            return x[:, 0] > 0
+        def label(self, x):
+            return np.zeros((len(x), 1)), np.zeros(len(x), dtype=bool), x[:, 0] > 0
 
         def without_traffic(self, x):
             out = np.array(x)
@@ -418,3 +419,14 @@ def test_sac_hold_weight_is_validated_and_needs_a_teacher():
     x = torch.zeros(8, 4)
     with pytest.raises(RuntimeError, match="hold_weight"):
         agent.update(x, torch.zeros(8, 1), torch.zeros(8), x, torch.full((8,), 0.99))
+
+
+def test_sac_takes_both_terms_from_the_real_teacher_in_one_pass(teacher):
+    # Stand-on, give-way and empty states in one replay batch, the real teacher's labels.
+    far_port, stbd = at(3.0, -45.0, 90.0, 12.0), at(3.0, 45.0, 270.0, 12.0)
+    rows = [observation(), observation([far_port]), observation([stbd])] * 4
+    obs = torch.tensor(np.stack(rows), dtype=torch.float32)
+    n = len(rows)
+    agent = _small_sac(obs.shape[1], teacher, teacher_weight=1.0, hold_weight=1.0, batch_size=n)
+    losses = agent.update(obs, torch.zeros(n, 1), torch.ones(n), obs, torch.full((n,), 0.99))
+    assert float(losses["losses/bc"]) > 0.0

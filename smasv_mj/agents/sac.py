@@ -146,7 +146,9 @@ class SAC(OffPolicyAgent):
         self._caps_on = c.caps_temporal > 0 or c.caps_spatial > 0
         self._zero = torch.zeros((), device=device)
         self.actor_ref = None  # bc_weight's reference actor
-        self.teacher = None  # teacher_weight's: obs batch (numpy) -> (actions, acts mask)
+        self.teacher = (
+            None  # teacher/hold_weight's ColregsTeacher: .label(obs) and .without_traffic(obs)
+        )
         self.actor_avg = None
         if c.actor_ema > 0:
             self.actor_avg = copy.deepcopy(self.actor).requires_grad_(False)
@@ -254,17 +256,17 @@ class SAC(OffPolicyAgent):
         taken = torch.zeros(obs.shape[0], device=obs.device)  # states another term covers
         out = self._zero
         obs_np = None if self.teacher is None else obs.detach().cpu().numpy()
+        if obs_np is not None:  # one reading of the batch serves both terms
+            a_t, mask, stand_on = self.teacher.label(obs_np)
         if c.teacher_weight > 0:
-            a_t, mask = self.teacher(obs_np)
             acts = torch.from_numpy(mask.astype(np.float32)).to(obs.device)
             a_t = torch.from_numpy(a_t.astype(np.float32)).to(obs.device)
             gap = (mu - a_t).pow(2).sum(-1)
             out = out + c.teacher_weight * q_scale * (gap * acts).sum() / acts.sum().clamp(min=1)
             taken = torch.maximum(taken, acts)
         if c.hold_weight > 0:
-            mask = self.teacher.stand_on(obs_np)
-            if mask.any():
-                rows = np.flatnonzero(mask)
+            if stand_on.any():
+                rows = np.flatnonzero(stand_on)
                 free = self.teacher.without_traffic(obs_np[rows])
                 with torch.no_grad():
                     target = self.actor.deterministic(

@@ -225,10 +225,7 @@ class ColregsTeacher:
         that must keep out of its way, Rule 17(a)(ii) not reached) and no observed ship asks
         it to act: the states where the Rules ask it to behave as if that ship were not
         there (what evaluation's stand-on hold measures against the no-target twin)."""
-        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-        g = self._geometry(obs)
-        _, _, threat, hold = self._duties(g)
-        return hold.any(axis=1) & ~threat.any(axis=1)
+        return self.label(obs)[2]
 
     def without_traffic(self, obs) -> np.ndarray:
         """The observations ``obs`` (N, obs_dim) as the own ship would see them with every
@@ -273,26 +270,33 @@ class ColregsTeacher:
         the Rules ask the own ship to act in that state (elsewhere the action is 0 and
         meaningless)."""
         obs = np.asarray(obs, dtype=np.float64)
-        single = obs.ndim == 1
-        obs = np.atleast_2d(obs)
+        action, acts, _ = self.label(obs)
+        return (action[0], acts[0]) if obs.ndim == 1 else (action, acts)
+
+    def label(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(action (N, 1), acts (N,), stand_on (N,))`` for a batch: :meth:`__call__`'s two
+        and :meth:`stand_on`'s mask from one reading of the geometry (what a learner that uses
+        both needs per replay batch)."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         if obs.shape[1] != self.obs_dim:
             raise ValueError(f"ColregsTeacher: expected {self.obs_dim} inputs, got {obs.shape[1]}")
         n = obs.shape[0]
         tr = obs[:, self._slice["traffic"]].reshape(n, self.slots, self.features)
-        present = tr[:, :, 0] > 0.5
         action = np.zeros((n, 1))
         acts = np.zeros(n, dtype=bool)
-        rows = np.flatnonzero(present.any(axis=1))
+        stand_on = np.zeros(n, dtype=bool)
+        rows = np.flatnonzero((tr[:, :, 0] > 0.5).any(axis=1))
         if rows.size == 0:
-            return (action[0], acts[0]) if single else (action, acts)
+            return action, acts, stand_on
         g = self._geometry(obs[rows])
         present, d, chi_r, s_own, vel = g["present"], g["d"], g["chi_r"], g["s_own"], g["vel"]
         px, py, vtx, vty, beta_r = g["px"], g["py"], g["vtx"], g["vty"], g["beta_r"]
         overtaken = g["overtaken"]
-        _, _, threat, _ = self._duties(g)
+        _, _, threat, hold = self._duties(g)
         any_threat = threat.any(axis=1)
+        stand_on[rows] = hold.any(axis=1) & ~any_threat
         if not any_threat.any():
-            return (action[0], acts[0]) if single else (action, acts)
+            return action, acts, stand_on
         # Side: the nearest threat's (port only when overtaken from the starboard quarter).
         d_threat = np.where(threat, d, np.inf)
         k = np.argmin(d_threat, axis=1)
@@ -318,4 +322,4 @@ class ColregsTeacher:
         a = np.clip(delta / self.max_rudder_rad, -1.0, 1.0)
         action[rows, 0] = np.where(any_threat, a, 0.0)
         acts[rows] = any_threat
-        return (action[0], acts[0]) if single else (action, acts)
+        return action, acts, stand_on
