@@ -44,10 +44,6 @@ def _target_on_bearing(own: ShipState, bearing_deg: float, *, course_rel_deg=Non
     "bearing, expected",
     [
         (0.0, Encounter.HEAD_ON),
-        (5.0 - EPS, Encounter.HEAD_ON),
-        (5.0 + EPS, Encounter.CROSSING_GIVE_WAY),
-        (355.0 + EPS, Encounter.HEAD_ON),
-        (355.0 - EPS, Encounter.CROSSING_STAND_ON),
         (60.0, Encounter.CROSSING_GIVE_WAY),
         (112.5 - EPS, Encounter.CROSSING_GIVE_WAY),
         (112.5 + EPS, Encounter.OVERTAKEN),
@@ -67,6 +63,62 @@ def test_relative_bearing_sectors_at_each_boundary(own_heading, bearing, expecte
     assert encounter_geometry(own, target) is expected
     # The range gate passes (1500 m, heading straight at own ship: DCPA 0).
     assert classify_encounter(own, target) is expected
+
+
+@pytest.mark.parametrize("own_heading", [0.0, 73.0, 301.0])
+@pytest.mark.parametrize(
+    "bearing, expected",
+    [
+        (5.0 - EPS, Encounter.HEAD_ON),
+        (5.0 + EPS, Encounter.CROSSING_GIVE_WAY),
+        (355.0 + EPS, Encounter.HEAD_ON),
+        (355.0 - EPS, Encounter.CROSSING_STAND_ON),
+    ],
+)
+def test_head_on_sector_edges_on_reciprocal_courses(own_heading, bearing, expected):
+    """Exactly reciprocal courses: each ship sees the other on the same bearing, so the paper's
+    5 deg edge holds for both and Rule 14(c) adds nothing (DCPA 1500 m sin 5 deg: at risk)."""
+    own = _own(own_heading)
+    target = _target_on_bearing(own, bearing, course_rel_deg=180.0)
+    assert encounter_geometry(own, target) is expected
+    assert classify_encounter(own, target) is expected
+
+
+@pytest.mark.parametrize("own_heading", [0.0, 200.0])
+@pytest.mark.parametrize("swing", [-14.0, -11.0, -6.0, 6.0, 11.0, 14.0])
+def test_rule_14_c_target_seeing_own_ship_ahead_is_head_on(own_heading, swing):
+    """A target on the reciprocal of own ship's course and heading straight at it sees own ship
+    dead ahead: head-on for the target. Own ship, its heading swung 6-14 deg off that course,
+    sees it outside the 5 deg sector, is in doubt and assumes head-on (Rule 14(c)); a swing
+    past the 15 deg course tolerance makes it a crossing on the side the target lies."""
+    course = _own(own_heading)
+    target = _target_on_bearing(course, 0.0)  # dead ahead on the course, heading at own ship
+    own = ShipState(course.north, course.east, course.heading + D(swing), course.speed)
+    assert abs(math.degrees(relative_bearing(target, own))) < 1e-6
+    assert encounter_geometry(own, target) is Encounter.HEAD_ON
+    assert classify_encounter(own, target) is Encounter.HEAD_ON
+    wide = ShipState(own.north, own.east, course.heading + D(math.copysign(16.0, swing)), own.speed)
+    side = Encounter.CROSSING_STAND_ON if swing > 0 else Encounter.CROSSING_GIVE_WAY
+    assert encounter_geometry(wide, target) is side
+
+
+def test_head_on_is_agreed_by_both_ships():
+    """Whatever the geometry, own ship reads head-on exactly when the target, applying the same
+    test, does (both closing): the two ships never disagree on Rule 14."""
+    rng = np.random.default_rng(5)
+    agreed = disputed = 0
+    for _ in range(4000):
+        own = ShipState(0.0, 0.0, rng.uniform(0, 2 * math.pi), rng.uniform(2.0, 10.0))
+        b = own.heading + D(rng.uniform(-25.0, 25.0))
+        r = rng.uniform(500.0, 5000.0)
+        heading = b + math.pi + D(rng.uniform(-25.0, 25.0))
+        target = ShipState(r * math.cos(b), r * math.sin(b), heading, rng.uniform(2.0, 10.0))
+        a = encounter_geometry(own, target) is Encounter.HEAD_ON
+        t = encounter_geometry(target, own) is Encounter.HEAD_ON
+        agreed += a and t
+        disputed += a != t
+    assert disputed == 0
+    assert agreed > 400  # the draw does cover head-on meetings
 
 
 @pytest.mark.parametrize("own_heading", [0.0, 200.0])

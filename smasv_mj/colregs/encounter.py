@@ -15,12 +15,18 @@ Geometry (:func:`encounter_geometry`), tested in this order:
    because Rule 13(c) says a vessel in doubt shall assume she is overtaking.
 2. **OVERTAKEN** (the target overtakes own ship): closing and ``112.5 < beta_o < 247.5``
    (the target is *more than* 22.5 deg abaft own beam; the ends are not overtaking).
-3. **HEAD_ON** (Rule 14): closing, ``beta_o`` within the paper's sector ``[355, 5]``
-   (i.e. ``|beta_o| <= 5``) and reciprocal or nearly reciprocal courses:
-   ``|wrap(dpsi - 180)| <= HEAD_ON_COURSE_TOLERANCE`` = 15 deg. The 15 deg allow the target's
-   view of own ship (``beta_t = beta_o - (dpsi - 180)``) to be up to 10 deg off its bow in
-   the worst case; a collision course at equal speeds from ``beta_o = 5`` needs
-   ``|dpsi - 180| = 10``, so the paper's 355 deg head-on case (ENV7) is inside.
+3. **HEAD_ON** (Rule 14): closing, reciprocal or nearly reciprocal courses
+   (``|wrap(dpsi - 180)| <= HEAD_ON_COURSE_TOLERANCE`` = 15 deg) and *either* ship sees the
+   other within the paper's sector ``[355, 5]``: ``|beta_o| <= 5`` or ``|beta_t| <= 5``.
+   The second half is Rule 14(c), "when a vessel is in any doubt as to whether such a
+   situation exists she shall assume that it does exist": a target that sees own ship dead
+   ahead on a reciprocal course deems the situation head-on and turns to starboard, so own
+   ship, seeing it a few degrees off its bow (an own-ship yaw swing moves ``beta_o``, not
+   ``beta_t``), is in doubt and assumes the same. The test is therefore symmetric: the pair
+   agree on head-on. The 15 deg allow one ship's bearing at the sector edge with the other's
+   up to 10 deg off (``beta_t = beta_o - (dpsi - 180)``); a collision course at equal speeds
+   from ``beta_o = 5`` needs ``|dpsi - 180| = 10``, so the paper's 355 deg head-on case (ENV7)
+   is inside.
 4. **CROSSING_GIVE_WAY** (Rule 15, the target is on own starboard side): closing and
    ``0 <= beta_o <= 112.5`` (the paper's 5-112.5 sector, plus targets in the head-on sector
    whose course is not nearly reciprocal and which lie on or to starboard of the bow).
@@ -57,7 +63,7 @@ from smasv_mj.colregs.geometry import (
 from smasv_mj.units import deg_to_rad, wrap_to_pi
 
 HEAD_ON_SECTOR = deg_to_rad(5.0)
-"""Half-width of the paper's head-on sector (355 deg - 5 deg) of ``beta_o``."""
+"""Half-width of the paper's head-on sector (355 deg - 5 deg) of ``beta_o`` (or ``beta_t``)."""
 HEAD_ON_COURSE_TOLERANCE = deg_to_rad(15.0)
 """Largest ``|wrap(dpsi - pi)|`` still "nearly reciprocal" (Rule 14). See the module docstring."""
 ABAFT_BEAM = deg_to_rad(112.5)
@@ -122,10 +128,9 @@ def encounter_geometry(
     if ABAFT_BEAM < beta_o < 2.0 * math.pi - ABAFT_BEAM:
         return Encounter.OVERTAKEN
     dpsi = wrap_to_pi(target.heading - own.heading)
-    if (
-        abs(wrap_to_pi(beta_o)) <= HEAD_ON_SECTOR
-        and abs(wrap_to_pi(dpsi - math.pi)) <= head_on_course_tolerance
-    ):
+    if abs(wrap_to_pi(dpsi - math.pi)) <= head_on_course_tolerance and (
+        abs(wrap_to_pi(beta_o)) <= HEAD_ON_SECTOR or abs(wrap_to_pi(beta_t)) <= HEAD_ON_SECTOR
+    ):  # Rule 14(c): either ship seeing the other ahead puts own ship in doubt
         return Encounter.HEAD_ON
     if beta_o <= ABAFT_BEAM:
         return Encounter.CROSSING_GIVE_WAY

@@ -166,9 +166,12 @@ class ColregsTeacher:
         overtaking = closing & (beta_t >= ABAFT_BEAM) & (beta_t <= _TWO_PI - ABAFT_BEAM)
         overtaken = closing & ~overtaking & (beta_r > ABAFT_BEAM) & (beta_r < _TWO_PI - ABAFT_BEAM)
         rest = closing & ~overtaking & ~overtaken
-        head_on = (
+        head_on = (  # Rule 14(c): either ship seeing the other ahead (encounter_geometry)
             rest
-            & (np.abs(_wrap_pi(beta_r)) <= HEAD_ON_SECTOR)
+            & (
+                (np.abs(_wrap_pi(beta_r)) <= HEAD_ON_SECTOR)
+                | (np.abs(_wrap_pi(beta_t)) <= HEAD_ON_SECTOR)
+            )
             & (np.abs(_wrap_pi(dpsi_r - math.pi)) <= HEAD_ON_COURSE_TOLERANCE)
         )
         give_way_cross = rest & ~head_on & (beta_r <= ABAFT_BEAM)
