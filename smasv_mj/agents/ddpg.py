@@ -45,7 +45,7 @@ class DDPG(OffPolicyAgent):
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_target.requires_grad_(False)
         self.critic_target.requires_grad_(False)
-        kw = {"momentum": c.rmsprop_momentum}
+        kw = {"momentum": c.rmsprop_momentum, "beta1": c.adam_beta1}
         self.q_opt = make_optimizer(self.critic.parameters(), c.optimizer, c.q_lr, **kw)
         self.actor_opt = make_optimizer(self.actor.parameters(), c.optimizer, c.policy_lr, **kw)
         self._online = list(self.critic.parameters()) + list(self.actor.parameters())

@@ -51,24 +51,101 @@ class StackedLinear(nn.Module):
         return torch.baddbmm(self.bias, x, self.weight)
 
 
+class StackedBatchRenorm(nn.Module):
+    """Batch renormalisation (Ioffe 2017) of ``n`` stacked layers' features, ``(n, batch, f)``,
+    each critic with its own statistics and affine parameters: CrossQ's critic normaliser.
+
+    Training mode normalises by the batch's mean and standard deviation; once
+    ``warmup`` training batches have been seen, the result is corrected towards the running
+    statistics, ``x̂ = (x − μ_B)/σ_B · r + d`` with ``r = clip(σ_B/σ, 1/r_max, r_max)`` and
+    ``d = clip((μ_B − μ)/σ, −d_max, d_max)`` held constant in the gradient (before then ``r = 1``,
+    ``d = 0``: plain batch normalisation while the running statistics settle). Evaluation mode
+    uses the running statistics only. ``momentum`` is each batch's weight in them.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        features: int,
+        *,
+        momentum: float = 0.01,
+        warmup: int = 100_000,
+        r_max: float = 3.0,
+        d_max: float = 5.0,
+        eps: float = 1e-3,
+    ):
+        super().__init__()
+        self.momentum, self.warmup, self.r_max, self.d_max, self.eps = (
+            momentum, warmup, r_max, d_max, eps
+        )  # fmt: skip
+        self.weight = nn.Parameter(torch.ones(n, 1, features))
+        self.bias = nn.Parameter(torch.zeros(n, 1, features))
+        self.register_buffer("running_mean", torch.zeros(n, 1, features))
+        self.register_buffer("running_var", torch.ones(n, 1, features))
+        self.register_buffer("steps", torch.zeros((), dtype=torch.long))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training:
+            x_hat = (x - self.running_mean) * torch.rsqrt(self.running_var + self.eps)
+            return x_hat * self.weight + self.bias
+        mean = x.mean(1, keepdim=True)
+        var = x.var(1, unbiased=False, keepdim=True)
+        std = (var + self.eps).sqrt()
+        x_hat = (x - mean) / std
+        if int(self.steps) >= self.warmup:
+            with torch.no_grad():
+                run_std = (self.running_var + self.eps).sqrt()
+                r = (std / run_std).clamp(1.0 / self.r_max, self.r_max)
+                d = ((mean - self.running_mean) / run_std).clamp(-self.d_max, self.d_max)
+            x_hat = x_hat * r + d
+        with torch.no_grad():
+            self.running_mean.lerp_(mean.detach(), self.momentum)
+            self.running_var.lerp_(var.detach(), self.momentum)
+            self.steps += 1
+        return x_hat * self.weight + self.bias
+
+
 class StackedCritic(nn.Module):
     """``n`` Q networks ``Q_i(s, a)``, each a ReLU MLP, run as one batched chain.
 
-    ``forward(obs, act)`` returns ``(n, batch)``.
+    ``forward(obs, act)`` returns ``(n, batch)``. With ``batch_renorm`` (CrossQ, Bhatt et al.
+    2024) the input and every hidden layer's pre-activation are batch-renormalised
+    (:class:`StackedBatchRenorm`, its keyword arguments in ``renorm``): the critic then has
+    train (batch statistics) and eval (running statistics) modes.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], n: int = 2):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: tuple[int, ...],
+        n: int = 2,
+        *,
+        batch_renorm: bool = False,
+        renorm: dict | None = None,
+    ):
         super().__init__()
         self.n = n
         dims = (obs_dim + act_dim, *hidden, 1)
         self.layers = nn.ModuleList(
             StackedLinear(n, dims[i], dims[i + 1]) for i in range(len(dims) - 1)
         )
+        self.norms = (
+            nn.ModuleList(StackedBatchRenorm(n, w, **(renorm or {})) for w in dims[:-1])
+            if batch_renorm
+            else None
+        )
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         x = torch.cat([obs, act], dim=-1)
         # Every critic reads the same input: a stride-0 expand, no copy.
-        h = self.layers[0](x.unsqueeze(0).expand(self.n, -1, -1))
+        x = x.unsqueeze(0).expand(self.n, -1, -1)
+        if self.norms is not None:
+            h = self.layers[0](self.norms[0](x))
+            for layer, norm in zip(self.layers[1:], self.norms[1:], strict=True):
+                h = layer(F.relu(norm(h)))
+            return h.squeeze(-1)
+        h = self.layers[0](x)
         for layer in self.layers[1:]:
             h = layer(F.relu_(h))  # in place: baddbmm's backward does not need its output
         return h.squeeze(-1)
@@ -157,14 +234,18 @@ class GaussianActor(nn.Module):
         return self.net(obs).clamp(-1.0, 1.0)
 
 
-def make_optimizer(params, name: str, lr: float, momentum: float = 0.9) -> torch.optim.Optimizer:
-    """Adam (fused kernel where the device supports it) or RMSprop with momentum (the paper)."""
+def make_optimizer(
+    params, name: str, lr: float, momentum: float = 0.9, beta1: float = 0.9
+) -> torch.optim.Optimizer:
+    """Adam (β1 = ``beta1``; fused kernel where the device supports it) or RMSprop with
+    momentum (the paper)."""
     params = list(params)
     if name == "adam":
+        betas = (beta1, 0.999)
         try:
-            return torch.optim.Adam(params, lr=lr, fused=True)
+            return torch.optim.Adam(params, lr=lr, betas=betas, fused=True)
         except (RuntimeError, TypeError):  # old torch or a device without the fused kernel
-            return torch.optim.Adam(params, lr=lr, foreach=True)
+            return torch.optim.Adam(params, lr=lr, betas=betas, foreach=True)
     if name == "rmsprop":
         return torch.optim.RMSprop(params, lr=lr, momentum=momentum, foreach=True)
     raise ValueError(f"unknown optimizer {name!r}: expected 'adam' or 'rmsprop'")

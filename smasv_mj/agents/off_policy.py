@@ -35,6 +35,7 @@ class OffPolicyConfig:
     policy_lr: float = field(3e-4, "learning rate of the actor (Table 3 p_lr)")
     optimizer: str = field("adam", "'adam', or 'rmsprop' (with momentum, as the paper says)")
     rmsprop_momentum: float = field(0.9, "momentum of RMSprop when optimizer = 'rmsprop'")
+    adam_beta1: float = field(0.9, "Adam's β1 (0.9: Adam's default; CrossQ uses 0.5)")
     actor_hidden: tuple[int, ...] = field((256, 256), "actor hidden layer widths (paper 2×256)")
     critic_hidden: tuple[int, ...] = field(
         (256, 256, 256, 256), "hidden layer widths of each critic (paper 4×256)"
@@ -64,6 +65,7 @@ class OffPolicyConfig:
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
         require(self.optimizer in ("adam", "rmsprop"), "optimizer must be 'adam' or 'rmsprop'")
         require(0.0 <= self.rmsprop_momentum < 1.0, "rmsprop_momentum must be in [0, 1)")
+        require(0.0 <= self.adam_beta1 < 1.0, f"adam_beta1 must be in [0, 1): {self.adam_beta1}")
         require(all(w > 0 for w in self.actor_hidden), "actor_hidden widths must be > 0")
         require(
             len(self.critic_hidden) > 0 and all(w > 0 for w in self.critic_hidden),

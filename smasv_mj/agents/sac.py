@@ -9,6 +9,12 @@
 - automatic temperature L(α) = E[−α (log π(a|s) + H0)], H0 = −dim(A), optimising log α:
   when the entropy −log π is below H0 the gradient raises α, above H0 it lowers it;
 - a replay memory and uniformly random warm-up actions;
+- optionally (``crossq``) CrossQ (Bhatt et al. 2024, "CrossQ: Batch normalization in deep
+  reinforcement learning for greater sample efficiency and simplicity"): no target critics;
+  the critics batch-renormalise their input and hidden layers (networks.StackedBatchRenorm)
+  and evaluate (s, a) and (s', a' ~ π(·|s')) in one training-mode pass, so the normalisers'
+  statistics cover both and the target B (computed from that pass, gradient stopped) needs
+  no Polyak-averaged copy; the actor reads the critics in evaluation mode;
 - optionally (``actor_ema`` > 0) a Polyak-averaged copy of the actor that evaluation and the
   policy files use while exploration and learning keep the online actor (Polyak & Juditsky
   1992 iterate averaging): its weights move by ``actor_ema`` toward the online actor's after
@@ -92,6 +98,22 @@ class SACConfig(OffPolicyConfig):
         "ship there, what evaluation's stand-on hold reads against the no-target twin; scaled "
         "as bc_weight (there bc_weight's term is off); 0: off, the paper's SAC",
     )
+    crossq: bool = field(
+        False,
+        "CrossQ (Bhatt et al. 2024): batch-renormalised critics and no target networks; the "
+        "Bellman target comes from the same critic pass as Q(s, a), over the joined batch "
+        "(s, a) ∪ (s', a' ~ π), in training mode (tau unused); the actor reads the critic in "
+        "evaluation mode. The paper pairs it with adam_beta1 = 0.5, learning rates 1e-3 and "
+        "policy_frequency = 3; false: the paper's SAC",
+    )
+    crossq_warmup: int = field(
+        100_000,
+        "CrossQ: critic updates of plain batch normalisation before batch renormalisation's "
+        "corrections (r_max 3, d_max 5) start",
+    )
+    crossq_momentum: float = field(
+        0.01, "CrossQ: each batch's weight in the normalisers' running mean and variance"
+    )
     actor_delay: int = field(
         0,
         "critic-only updates before the actor and α learn (0: none, the paper's SAC); a "
@@ -113,6 +135,11 @@ class SACConfig(OffPolicyConfig):
         require(self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}")
         require(self.hold_weight >= 0, f"hold_weight must be >= 0, got {self.hold_weight}")
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
+        require(self.crossq_warmup >= 0, f"crossq_warmup must be >= 0, got {self.crossq_warmup}")
+        require(
+            0.0 < self.crossq_momentum <= 1.0,
+            f"crossq_momentum must be in (0, 1], got {self.crossq_momentum}",
+        )
         for name in ("alpha_lr", "alpha"):
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
 
@@ -124,11 +151,16 @@ class SAC(OffPolicyAgent):
         super().__init__(obs_dim, act_dim, config, device, seed)
         c = config
         self.actor = SquashedGaussianActor(obs_dim, act_dim, tuple(c.actor_hidden)).to(device)
-        self.critic = StackedCritic(obs_dim, act_dim, tuple(c.critic_hidden), n=2).to(device)
-        self.critic_target = StackedCritic(obs_dim, act_dim, tuple(c.critic_hidden), n=2).to(device)
-        self.critic_target.load_state_dict(self.critic.state_dict())
-        self.critic_target.requires_grad_(False)
-        kw = {"momentum": c.rmsprop_momentum}
+        renorm = {"momentum": c.crossq_momentum, "warmup": c.crossq_warmup}
+        self.critic = StackedCritic(
+            obs_dim, act_dim, tuple(c.critic_hidden), n=2, batch_renorm=c.crossq, renorm=renorm
+        ).to(device)
+        self.critic_target = None  # CrossQ keeps none
+        if not c.crossq:
+            self.critic_target = StackedCritic(obs_dim, act_dim, tuple(c.critic_hidden), n=2)
+            self.critic_target.to(device).load_state_dict(self.critic.state_dict())
+            self.critic_target.requires_grad_(False)
+        kw = {"momentum": c.rmsprop_momentum, "beta1": c.adam_beta1}
         self.q_opt = make_optimizer(self.critic.parameters(), c.optimizer, c.q_lr, **kw)
         self.actor_opt = make_optimizer(self.actor.parameters(), c.optimizer, c.policy_lr, **kw)
         self.target_entropy = (
@@ -139,7 +171,7 @@ class SAC(OffPolicyAgent):
         )
         self.alpha_opt = make_optimizer([self.log_alpha], c.optimizer, c.alpha_lr, **kw)
         self._online = list(self.critic.parameters())
-        self._target = list(self.critic_target.parameters())
+        self._target = [] if c.crossq else list(self.critic_target.parameters())
         # The actor-side losses of the last actor update, reported again by the critic-only
         # updates in between (policy_frequency > 1).
         self._actor_losses: dict[str, torch.Tensor] | None = None
@@ -174,10 +206,16 @@ class SAC(OffPolicyAgent):
 
         with torch.no_grad():
             next_a, next_logp = self.actor.sample(next_obs, self.gen)
-            q_next = self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
-            target = rew + discount * q_next
-
-        q = self.critic(obs, act)  # (2, batch)
+        if c.crossq:  # one pass over (s, a) ∪ (s', a'): the normalisers see both
+            both = self.critic(torch.cat([obs, next_obs]), torch.cat([act, next_a]))
+            q, q_next = both.split(obs.shape[0], dim=1)
+            with torch.no_grad():
+                target = rew + discount * (q_next.min(0).values - alpha * next_logp)
+        else:
+            with torch.no_grad():
+                q_next = self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
+                target = rew + discount * q_next
+            q = self.critic(obs, act)  # (2, batch)
         qf_loss = 0.5 * (q - target).pow(2).mean(1)  # (2,) the paper's ½(Q − B)²
         self.q_opt.zero_grad(set_to_none=True)
         qf_loss.sum().backward()
@@ -186,10 +224,13 @@ class SAC(OffPolicyAgent):
         self.updates += 1
         if self.updates <= c.actor_delay:
             pass  # critic only (warm start)
-        elif self.updates % c.policy_frequency == 0 or self._actor_losses is None:
+        elif self.updates % c.policy_frequency == 0 or self.updates == c.actor_delay + 1:
+            # (the first actor update comes at once, also after a warm start's critic-only
+            # updates; a resumed run keeps the cadence it had)
             self._actor_losses = self._update_actor_and_alpha(obs, next_obs, alpha)
 
-        polyak_update(self._target, self._online, c.tau)
+        if not c.crossq:
+            polyak_update(self._target, self._online, c.tau)
 
         qf_loss = qf_loss.detach()
         return {
@@ -204,8 +245,10 @@ class SAC(OffPolicyAgent):
         c = self.config
         # Freeze the critic: the actor loss needs ∂Q/∂a only, not ∂Q/∂ω.
         self.critic.requires_grad_(False)
+        self.critic.eval()  # CrossQ's normalisers: running statistics, not updated here
         a, logp = self.actor.sample(obs, self.gen)
         q_pi = self.critic(obs, a).min(0).values
+        self.critic.train()
         actor_loss = (alpha * logp - q_pi).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         bc = self._bc_terms(obs, q_pi.detach().abs().mean())
@@ -306,7 +349,7 @@ class SAC(OffPolicyAgent):
 
     # --- checkpoint -------------------------------------------------------------------------
     def _modules(self):
-        return {
+        modules = {
             "actor": self.actor,
             "critic": self.critic,
             "critic_target": self.critic_target,
@@ -314,6 +357,7 @@ class SAC(OffPolicyAgent):
             "actor_opt": self.actor_opt,
             "alpha_opt": self.alpha_opt,
         }
+        return {k: m for k, m in modules.items() if m is not None}
 
     def _extra_state(self):
         extra = {**super()._extra_state(), "log_alpha": self.log_alpha.detach().cpu()}
