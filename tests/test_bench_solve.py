@@ -106,6 +106,14 @@ def test_runs_that_do_not_get_there_say_not_reached_and_why(tmp_path, capsys):
     assert all(r["checks"] == [] for r in res)
 
 
+def test_a_run_stopped_by_a_signal_says_so_not_max_steps(tmp_path, monkeypatch):
+    from smasv_mj.agents import runner
+
+    monkeypatch.setattr(runner.Trainer, "train", lambda self: 143)  # what SIGTERM returns
+    code, res = _solve(tmp_path, "--config", str(_config(tmp_path)), "--max-steps", "90")
+    assert code == 0 and {r["why_not"] for r in res} == {"stopped (exit 143)"}
+
+
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["solve", "--config", str(tmp_path / "missing.toml")]) == 2
     assert "no such configuration file" in capsys.readouterr().err

@@ -145,7 +145,11 @@ def solve_one(config: str, overrides: dict, run_dir: str, validation: dict) -> d
         "reached": solved is not None,
         "why_not": None
         if solved is not None
-        else ("budget" if state["over_budget"] else f"max_steps {overrides['total_steps']}"),
+        else "budget"
+        if state["over_budget"]
+        else f"stopped (exit {code})"  # Ctrl-C or SIGTERM: the run did not get to its end
+        if code != 0
+        else f"max_steps {overrides['total_steps']}",
         "wall_s": solved["wall_s"] if solved else None,
         "train_wall_s": (
             solved["wall_s"] - sum(c["validation_s"] for c in checks) if solved else None
