@@ -54,11 +54,29 @@ def test_renorm_corrects_towards_the_running_statistics_after_warmup_and_clips()
     std = (x.var(1, unbiased=False, keepdim=True) + norm.eps).sqrt()
     r, d = std / 2.0, (mean + 1.0) / 2.0
     torch.testing.assert_close(y, (x - mean) / std * r + d, atol=1e-5, rtol=1e-4)
-    # r and d carry no gradient: d(sum y)/dx is batch normalisation's (zero: each feature's
-    # normalised batch sums to zero), not the r and d terms'.
-    xg = x.clone().requires_grad_(True)
-    norm(xg).sum().backward()
-    torch.testing.assert_close(xg.grad, torch.zeros_like(x), atol=1e-4, rtol=0)
+    # r and d carry no gradient: the gradient of a weighted sum of y is that of the same
+    # expression with r and d frozen at their values, not the one with them live.
+    c = torch.randn(x.shape, generator=torch.Generator().manual_seed(1))
+
+    def grad_of(fn):
+        xg = x.clone().requires_grad_(True)
+        (fn(xg) * c).sum().backward()
+        return xg.grad
+
+    def reference(xg, frozen=True):
+        m = xg.mean(1, keepdim=True)
+        s = ((xg - m).square().mean(1, keepdim=True) + norm.eps).sqrt()
+        rr, dd = s / 2.0, (m + 1.0) / 2.0
+        if frozen:
+            rr, dd = rr.detach(), dd.detach()
+        return (xg - m) / s * rr + dd
+
+    with torch.no_grad():  # the same running statistics as above
+        norm.running_mean.fill_(-1.0)
+        norm.running_var.fill_(4.0 - norm.eps)
+    got = grad_of(norm)
+    torch.testing.assert_close(got, grad_of(reference), atol=1e-4, rtol=1e-3)
+    assert not torch.allclose(got, grad_of(lambda xg: reference(xg, frozen=False)), atol=1e-3)
     # Far-off running statistics: r and d are clipped to r_max and d_max.
     with torch.no_grad():
         norm.running_mean.fill_(-100.0)

@@ -178,9 +178,8 @@ class SAC(OffPolicyAgent):
         self._caps_on = c.caps_temporal > 0 or c.caps_spatial > 0
         self._zero = torch.zeros((), device=device)
         self.actor_ref = None  # bc_weight's reference actor
-        self.teacher = (
-            None  # teacher/hold_weight's ColregsTeacher: .label(obs) and .without_traffic(obs)
-        )
+        # teacher_weight's and hold_weight's ColregsTeacher (.label, .without_traffic)
+        self.teacher = None
         self.actor_avg = None
         if c.actor_ema > 0:
             self.actor_avg = copy.deepcopy(self.actor).requires_grad_(False)
@@ -245,10 +244,12 @@ class SAC(OffPolicyAgent):
         c = self.config
         # Freeze the critic: the actor loss needs ∂Q/∂a only, not ∂Q/∂ω.
         self.critic.requires_grad_(False)
-        self.critic.eval()  # CrossQ's normalisers: running statistics, not updated here
+        if c.crossq:  # the normalisers: running statistics, not updated by this pass
+            self.critic.eval()
         a, logp = self.actor.sample(obs, self.gen)
         q_pi = self.critic(obs, a).min(0).values
-        self.critic.train()
+        if c.crossq:
+            self.critic.train()
         actor_loss = (alpha * logp - q_pi).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         bc = self._bc_terms(obs, q_pi.detach().abs().mean())
