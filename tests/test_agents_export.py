@@ -179,3 +179,21 @@ def test_a_negative_seed_flag_exits_2_naming_it(flag, capsys):
         export_main(argv)
     assert stop.value.code == 2
     assert f"{flag} must be >= 0, got -2" in capsys.readouterr().err
+
+
+def test_evaluate_only_on_a_run_honours_task_and_eval_seed(tmp_path):
+    # Validation runs every candidate on the incumbent's episodes: `--eval-seed` and `--task`
+    # must reach a run folder's evaluation, not only a policy file's (they were ignored there).
+    from smasv_mj.agents.runner import episode_seed
+
+    _trained(tmp_path, total_steps=200, eval_every=100, eval_episodes=1, seed=3)
+    path = tmp_path / "val.json"
+    argv = [str(tmp_path / "run"), "--snapshot", "200", "--episodes", "2", "--seed-stream", "3"]
+    extra = ["--evaluate-only", "--task", "gym:Pendulum-v1", "--eval-seed", "11"]
+    assert export_main([*argv, *extra, "--json", str(path)]) == 0
+    r = json.loads(path.read_text())
+    assert r["task"] == "gym:Pendulum-v1" and r["seed"] == 11
+    assert [e["seed"] for e in r["per_episode"]] == [episode_seed(11, i, stream=3) for i in range(2)]
+    for flag in (["--task", "gym:Pendulum-v1"], ["--eval-seed", "11"]):
+        with pytest.raises(SystemExit):  # a shipped card is evaluated on the run's own episodes
+            export_main([str(tmp_path / "run"), "--out", str(tmp_path / "p.pt"), *flag])

@@ -228,14 +228,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="also write the evaluation to this JSON file")
     p.add_argument(
         "--task",
-        help="with --policy: evaluate on this task instead of the file's (e.g. a traffic "
-        "policy on env_train's held-out episodes)",
+        help="evaluate on this task instead of the file's or run's (e.g. a traffic policy on "
+        "env_train's held-out episodes; with RUN_DIR, --evaluate-only)",
     )
     p.add_argument(
         "--eval-seed",
         type=int,
-        help="with --policy: the run seed the episode seeds derive from (default the file's; "
-        "another policy's seed gives that policy's held-out episodes)",
+        help="the run seed the episode seeds derive from (default the file's or run's; "
+        "another policy's seed gives that policy's held-out episodes; with RUN_DIR, "
+        "--evaluate-only)",
     )
     p.add_argument(
         "--note",
@@ -289,20 +290,27 @@ def main(argv: list[str] | None = None) -> int:
         counters = meta.pop("counters")
         meta.pop("in_training_eval", None)
     run = ckpt["run_config"]
-    task_options = run.get("task_options") or {}
+    if not args.evaluate_only and (args.task is not None or args.eval_seed is not None):
+        p.error("--task and --eval-seed choose other episodes: use them with --evaluate-only")
+    task = args.task or run["task"]
+    seed = int(args.eval_seed if args.eval_seed is not None else run["seed"])
+    # Another task than the run's gets its own registered defaults, not the run's options.
+    task_options = (run.get("task_options") or {}) if task == run["task"] else {}
     source = {
         "run_dir": str(args.run_dir),
         "snapshot": args.snapshot,
         "online": args.online,
         "global_step": counters["global_step"],
+        "task": task,
+        "seed": seed,
     }
     stats, per_episode, eval_s = _timed_evaluation(
         args.json,
         source,
         Policy(meta),
-        run["task"],
+        task,
         args.episodes,
-        run["seed"],
+        seed,
         task_options,
         args.seed_stream,
     )
