@@ -193,7 +193,8 @@ def test_evaluate_only_on_a_run_honours_task_and_eval_seed(tmp_path):
     assert export_main([*argv, *extra, "--json", str(path)]) == 0
     r = json.loads(path.read_text())
     assert r["task"] == "gym:Pendulum-v1" and r["seed"] == 11
-    assert [e["seed"] for e in r["per_episode"]] == [episode_seed(11, i, stream=3) for i in range(2)]
+    seeds = [e["seed"] for e in r["per_episode"]]
+    assert seeds == [episode_seed(11, i, stream=3) for i in range(2)]
     for flag in (["--task", "gym:Pendulum-v1"], ["--eval-seed", "11"]):
         with pytest.raises(SystemExit):  # a shipped card is evaluated on the run's own episodes
             export_main([str(tmp_path / "run"), "--out", str(tmp_path / "p.pt"), *flag])
