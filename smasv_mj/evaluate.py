@@ -88,7 +88,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--policy",
         default="pretrained",
         help="pretrained | pretrained-static | autopilot | random | teacher | teacher-13d-17b | "
-        "PATH (policy.pt, checkpoint.pt or run folder)",
+        "teacher-13d-17b-obstacles | PATH (policy.pt, checkpoint.pt or run folder)",
     )
     p.add_argument("--episodes", type=int, help="episodes per sea area (default 20; --quick 1)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed (battery: its seed)")

@@ -506,3 +506,91 @@ def test_the_config_option_reaches_the_runners_teacher(on, tmp_path):
     sac = SACConfig(teacher_weight=1.0, teacher_13d_17b=on, **SMALL)
     trainer = Trainer(run, sac, tmp_path / "run", command="test")
     assert trainer.agent.teacher.rules_13d_17b is on
+
+
+# ---- the lidar-aware alterations (obstacle_clearance_m) ----------------------------------
+
+
+def _with_lidar(obs: np.ndarray, hits: dict[int, float] | None = None) -> np.ndarray:
+    """``obs`` with open water on every beam (1.0) but ``hits``: beam -> range, m."""
+    out = obs.copy()
+    lidar = np.ones(24)
+    for beam, r in (hits or {}).items():
+        lidar[beam] = r / RADAR
+    out[3:27] = lidar
+    return out
+
+
+@pytest.fixture(scope="module")
+def teacher_obstacles():
+    return ColregsTeacher(KEYS, SIZES, rules_13d_17b=True, obstacle_clearance_m=S1)
+
+
+def test_obstacle_aware_teacher_gives_way_as_before_in_open_water(teacher_obstacles):
+    plain = ColregsTeacher(KEYS, SIZES, rules_13d_17b=True)
+    for target in (at(3.0, 45.0, 270.0, 12.0), at(3.0, 0.0, 180.0, 12.0)):
+        obs = _with_lidar(observation([target]))
+        a, acts = teacher_obstacles(obs)
+        a0, acts0 = plain(obs)
+        assert acts and acts0 and a[0] == a0[0] > 0.5
+
+
+def test_obstacle_on_the_starboard_arc_silences_the_teacher(teacher_obstacles):
+    """A cylinder 600 m off the starboard bow (beam 2, 30 deg): every starboard alteration sweeps
+    through it, so the teacher falls silent (Rule 2(b)) and the obstacle-avoiding policy steers;
+    the same cylinder to port (beam 22) changes nothing; one beyond the clearance neither."""
+    plain = ColregsTeacher(KEYS, SIZES, rules_13d_17b=True)
+    obs = observation([at(3.0, 45.0, 270.0, 12.0)])  # crossing from starboard: give way
+    blocked = _with_lidar(obs, {2: 600.0})
+    assert plain(blocked)[1]  # the lidar-blind teacher would turn into it
+    assert not teacher_obstacles(blocked)[1]
+    to_port = _with_lidar(obs, {22: 600.0})
+    far = _with_lidar(obs, {2: 1.5 * S1})
+    for o in (to_port, far):
+        a, acts = teacher_obstacles(o)
+        assert acts and a[0] == plain(o)[0][0] > 0.5
+
+
+def test_obstacle_beyond_a_small_alteration_picks_a_larger_one():
+    """Blocked only on the far part of the arc (beam 6, abeam), the 30 deg alteration stays
+    open (its arc reaches beam 3 at most), so the teacher still alters to starboard."""
+    t = ColregsTeacher(KEYS, SIZES, rules_13d_17b=True, obstacle_clearance_m=S1)
+    obs = _with_lidar(observation([at(3.0, 45.0, 270.0, 12.0)]), {6: 400.0})
+    a, acts = t(obs)
+    assert acts and a[0] > 0.0
+
+
+def test_the_ships_own_return_does_not_block(teacher_obstacles):
+    """The give-way target itself on the lidar (beam 0, head-on at 0.3 nm) is not an obstacle."""
+    plain = ColregsTeacher(KEYS, SIZES, rules_13d_17b=True)
+    ahead = at(0.3, 0.0, 180.0, 12.0)
+    obs = _with_lidar(observation([ahead]), {0: nm_to_m(0.3) - 40.0})
+    a, acts = teacher_obstacles(obs)
+    assert acts and a[0] == plain(obs)[0][0]
+
+
+def test_obstacle_clearance_is_validated():
+    with pytest.raises(ValueError, match="obstacle_clearance_m must be > 0"):
+        ColregsTeacher(KEYS, SIZES, obstacle_clearance_m=0.0)
+    keys = [k for k in KEYS if k not in ("lidar", "proximity")]
+    sizes = [n for k, n in zip(KEYS, SIZES, strict=True) if k in keys]
+    with pytest.raises(ValueError, match="needs the 'lidar' observation"):
+        ColregsTeacher(keys, sizes, obstacle_clearance_m=S1)
+    ColregsTeacher(keys, sizes)  # without the option the lidar is not needed
+
+
+def test_the_obstacle_option_reaches_the_runners_teacher(tmp_path):
+    from smasv_mj.agents.runner import RunConfig, Trainer
+    from smasv_mj.agents.sac import SACConfig
+
+    assert SACConfig().teacher_obstacle_m == 0.0
+    from smasv_mj.agents.common import ConfigError
+
+    with pytest.raises((ConfigError, ValueError), match="teacher_obstacle_m must be >= 0"):
+        SACConfig(teacher_obstacle_m=-1.0).validate()
+    run = RunConfig(task="env_train_traffic", progress=False, device="cpu", torch_threads=1)
+    sac = SACConfig(teacher_weight=1.0, teacher_13d_17b=True, teacher_obstacle_m=S1, **SMALL)
+    trainer = Trainer(run, sac, tmp_path / "run", command="test")
+    assert trainer.agent.teacher.obstacle_clearance_m == S1
+    off = Trainer(run, SACConfig(teacher_weight=1.0, **SMALL), tmp_path / "off", command="test")
+    assert off.agent.teacher.obstacle_clearance_m is None

@@ -144,8 +144,9 @@ class _Stop:
         return old
 
 
-def colregs_teacher_for(env, rules_13d_17b: bool = False):
-    """The COLREGs teacher (``SACConfig.teacher_weight``) for one of our tasks with ships."""
+def colregs_teacher_for(env, rules_13d_17b: bool = False, obstacle_m: float = 0.0):
+    """The COLREGs teacher (``SACConfig.teacher_weight``) for one of our tasks with ships
+    (``obstacle_m`` > 0: ``SACConfig.teacher_obstacle_m``, the lidar-aware alterations)."""
     from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
     u = env.unwrapped
@@ -153,7 +154,12 @@ def colregs_teacher_for(env, rules_13d_17b: bool = False):
     if keys is None or sizes is None:
         raise ConfigError("teacher_weight needs one of our tasks (its observation keys)")
     try:
-        return ColregsTeacher(keys, sizes, rules_13d_17b=rules_13d_17b)
+        return ColregsTeacher(
+            keys,
+            sizes,
+            rules_13d_17b=rules_13d_17b,
+            obstacle_clearance_m=float(obstacle_m) if obstacle_m > 0 else None,
+        )
     except ValueError as exc:
         raise ConfigError(f"teacher_weight: {exc}") from None
 
@@ -204,7 +210,9 @@ class Trainer:
             or getattr(algo_cfg, "hold_weight", 0.0) > 0
         ):
             self.agent.teacher = colregs_teacher_for(
-                self.env, bool(getattr(algo_cfg, "teacher_13d_17b", False))
+                self.env,
+                bool(getattr(algo_cfg, "teacher_13d_17b", False)),
+                float(getattr(algo_cfg, "teacher_obstacle_m", 0.0)),
             )
         self.global_step = 0
         self.episodes = 0

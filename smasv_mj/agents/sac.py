@@ -95,7 +95,14 @@ class SACConfig(OffPolicyConfig):
         "the teacher also applies Rule 13(d) (a ship overtaking the own ship stays overtaking "
         "until past the beam, judged on the present heading) and Rule 17(b) (acting as the "
         "stand-on vessel, the alteration with the largest closest CPA); false: the teacher "
-        "the shipped pretrained policy was trained with",
+        "run 3 was trained with (the shipped pretrained, run 12, used true)",
+    )
+    teacher_obstacle_m: float = field(
+        0.0,
+        "the teacher leaves out alterations whose course the lidar sees blocked (ships' own "
+        "returns removed) closer than this on the arc the bow sweeps, and is silent where every "
+        "one is (ColregsTeacher.obstacle_clearance_m; 926 m, the safe distance, is the value "
+        "measured); 0: the teacher ignores the lidar",
     )
     hold_weight: float = field(
         0.0,
@@ -141,6 +148,10 @@ class SACConfig(OffPolicyConfig):
         require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
         require(self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}")
         require(self.hold_weight >= 0, f"hold_weight must be >= 0, got {self.hold_weight}")
+        require(
+            self.teacher_obstacle_m >= 0,
+            f"teacher_obstacle_m must be >= 0, got {self.teacher_obstacle_m}",
+        )
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         require(self.crossq_warmup >= 0, f"crossq_warmup must be >= 0, got {self.crossq_warmup}")
         require(

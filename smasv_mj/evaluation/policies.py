@@ -18,6 +18,10 @@ from smasv_mj.evaluation.autopilot_policy import AutopilotPolicy
 BUILTIN = ("pretrained", "autopilot", "random", "teacher", "teacher-13d-17b")
 TEACHER_BASE = "pretrained-static"
 """Where the teacher is silent, the ``teacher`` policies steer with this shipped policy."""
+TEACHER_SPECS = ("teacher", "teacher-13d-17b", "teacher-13d-17b-obstacles")
+"""The ``--policy`` names of the COLREGs teacher (:class:`TeacherPolicy`)."""
+TEACHER_OBSTACLE_M = 926.0
+"""``teacher-13d-17b-obstacles``' lidar clearance (the 0.5 nm safe distance), m."""
 
 
 class RandomPolicy:
@@ -42,9 +46,12 @@ class TeacherPolicy:
     policies trained with it are measured against. Built on its first observation (the
     teacher needs the observation's keys and sizes)."""
 
-    def __init__(self, base, rules_13d_17b: bool = False):
+    def __init__(self, base, rules_13d_17b: bool = False, obstacle_m: float | None = None):
         self.base, self.rules_13d_17b, self._teacher = base, bool(rules_13d_17b), None
+        self.obstacle_m = obstacle_m
         self.name = "teacher-13d-17b" if rules_13d_17b else "teacher"
+        if obstacle_m is not None:
+            self.name += "-obstacles"
 
     def __call__(self, observation) -> np.ndarray:
         from smasv_mj.tasks.colregs_teacher import ColregsTeacher
@@ -52,7 +59,12 @@ class TeacherPolicy:
         keys = list(observation)
         if self._teacher is None:
             sizes = [int(np.asarray(observation[k]).size) for k in keys]
-            self._teacher = ColregsTeacher(keys, sizes, rules_13d_17b=self.rules_13d_17b)
+            self._teacher = ColregsTeacher(
+                keys,
+                sizes,
+                rules_13d_17b=self.rules_13d_17b,
+                obstacle_clearance_m=self.obstacle_m,
+            )
         flat = np.concatenate([np.asarray(observation[k], float).ravel() for k in keys])
         action, acts = self._teacher(flat)
         return np.asarray(action, float) if acts else self.base(observation)
@@ -74,14 +86,19 @@ class PolicySource:
             # A different stream per ship, reproducible per seed.
             return RandomPolicy(self.seed * 1009 + sum(map(ord, ship)))
         if self.spec.startswith("teacher"):
-            return TeacherPolicy(self._learned, rules_13d_17b=self.spec == "teacher-13d-17b")
+            return TeacherPolicy(
+                self._learned,
+                rules_13d_17b=self.spec.startswith("teacher-13d-17b"),
+                obstacle_m=TEACHER_OBSTACLE_M if self.spec.endswith("-obstacles") else None,
+            )
         return self._learned
 
 
 def policy_source(spec: str, seed: int = 0) -> PolicySource:
     """Resolve ``--policy``: ``pretrained``, ``autopilot``, ``random``, ``teacher`` (the
     COLREGs teacher where it acts, :data:`TEACHER_BASE` elsewhere; ``teacher-13d-17b`` with its
-    Rule 13(d) / 17(b) readings) or a policy path.
+    Rule 13(d) / 17(b) readings; ``teacher-13d-17b-obstacles`` also lidar-aware, at
+    :data:`TEACHER_OBSTACLE_M`) or a policy path.
 
     Raises:
         FileNotFoundError: ``pretrained`` is not shipped yet, or the path does not exist
@@ -91,7 +108,7 @@ def policy_source(spec: str, seed: int = 0) -> PolicySource:
         return PolicySource(spec, spec, seed=seed)
     from smasv_mj.agents import load_policy
 
-    if spec in ("teacher", "teacher-13d-17b"):
+    if spec in TEACHER_SPECS:
         return PolicySource(spec, f"{spec} (+ {TEACHER_BASE})", load_policy(TEACHER_BASE), seed)
 
     learned = load_policy(spec)

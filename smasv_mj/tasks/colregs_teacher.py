@@ -44,8 +44,17 @@ The reading, per observed ship (one ``traffic`` row), all in the own ship's fram
   towards ``chi_r + side * dchi``, the yaw rate from the ``velocity`` row, limited to the
   action range.
 
-It ignores the lidar: where a charted or unknown obstacle lies on the alteration side, the
-rest of the reward (collision, proximity) must teach the trade-off.
+By default it ignores the lidar: where a charted or unknown obstacle lies on the alteration
+side, the rest of the reward (collision, proximity) must teach the trade-off. Driving
+``env_train_traffic`` episodes with one constant-course ship to stand on for (20 episodes),
+that teacher with ``pretrained-static`` where it is silent collided with unknown cylinders in
+6 (the ship never within 955 m), 4 of them while the teacher was steering. With
+``obstacle_clearance_m`` set, an alteration whose course the lidar sees blocked (a beam within
+one beam spacing of the new course, its ships' returns removed as in :meth:`without_traffic`,
+shorter than ``obstacle_clearance_m``) is not a candidate, and where every candidate on the
+chosen side is blocked the teacher falls silent: avoiding the obstacle comes first (Rule 2(b):
+departing from the Rules to avoid immediate danger), and the policy that steers where the
+teacher is silent is the obstacle-avoiding one.
 """
 
 from __future__ import annotations
@@ -84,8 +93,11 @@ class ColregsTeacher:
         ship_length_m, max_rudder_rad, radar_radius_m, tcpa_scale_s, slots, features: the
             observation's scales (defaults: :mod:`smasv_mj.tasks.navigation`'s).
         rules_13d_17b: also apply the Rule 13(d) and Rule 17(b) readings of the module
-            docstring (added 2026-12-21); off: the teacher the shipped ``pretrained`` policy
-            was trained with.
+            docstring (added 2026-12-21; the shipped ``pretrained``, run 12, was trained with
+            them); off: the teacher run 3 was trained with.
+        obstacle_clearance_m: with a ``lidar`` observation, leave out alterations whose new
+            course the lidar sees blocked closer than this (m), and fall silent where every
+            one is (module docstring); None: the lidar is ignored.
     """
 
     def __init__(
@@ -104,6 +116,7 @@ class ColregsTeacher:
         max_alteration_deg: float = 90.0,
         alteration_step_deg: float = 5.0,
         rules_13d_17b: bool = False,
+        obstacle_clearance_m: float | None = None,
     ) -> None:
         from smasv_mj.tasks.layout import SHIP_LENGTH_M
         from smasv_mj.tasks.navigation import (
@@ -145,6 +158,16 @@ class ColregsTeacher:
         self.alterations = np.deg2rad(
             np.arange(min_alteration_deg, max_alteration_deg + 1e-9, alteration_step_deg)
         )
+        if obstacle_clearance_m is not None:
+            if not obstacle_clearance_m > 0:
+                raise ValueError(
+                    f"ColregsTeacher: obstacle_clearance_m must be > 0, got {obstacle_clearance_m}"
+                )
+            if "lidar" not in self._slice:
+                raise ValueError(
+                    "ColregsTeacher: obstacle_clearance_m needs the 'lidar' observation"
+                )
+        self.obstacle_clearance_m = obstacle_clearance_m
 
     def _cpa(self, px, py, wx, wy):
         """DCPA (m) and TCPA (s) from relative position (m) and velocity (planned-speed units)."""
@@ -270,28 +293,14 @@ class ColregsTeacher:
         one of them (its ray passes within half a ship length of the ship's position and its
         range ends there) reset to no hit, its ``proximity`` with it. An obstacle behind such
         a ship stays hidden: the reset reads open water."""
-        from smasv_mj.scene.hull import BEAM_SPACING_RAD, N_BEAMS
         from smasv_mj.tasks.navigation import BEAM_HULL_EXTENT_M, PROXIMITY_SCALE_M
 
         if "lidar" not in self._slice:
             raise ValueError("ColregsTeacher.without_traffic needs the 'lidar' observation")
         out = np.array(np.atleast_2d(obs), dtype=np.float64)
         g = self._geometry(out)
-        theta = np.arange(N_BEAMS) * BEAM_SPACING_RAD  # clockwise from the bow
-        ux, uy = np.cos(theta), np.sin(theta)  # own frame: x ahead, y to starboard
-        px, py = g["px"][:, :, None], g["py"][:, :, None]  # (n, slots, 1)
-        along = px * ux + py * uy
-        across = np.abs(-px * uy + py * ux)
-        half = 0.5 * self.length_m
         lidar = out[:, self._slice["lidar"]]
-        r = lidar * self.radar_m
-        hit = (
-            g["present"][:, :, None]
-            & (along > 0.0)
-            & (across <= half)
-            & (r[:, None, :] >= along - 2.0 * half)
-            & (r[:, None, :] <= along + half)
-        ).any(axis=1)  # (n, beams)
+        hit = self._ship_returns(lidar, g)
         lidar[hit] = 1.0
         out[:, self._slice["lidar"]] = lidar
         if "proximity" in self._slice:
@@ -301,6 +310,43 @@ class ColregsTeacher:
             out[:, self._slice["proximity"]] = prox
         out[:, self._slice["traffic"]] = 0.0
         return out
+
+    def _ship_returns(self, lidar: np.ndarray, g: dict[str, np.ndarray]) -> np.ndarray:
+        """``(n, beams)`` bool: the beams of ``lidar`` (ranges / radar radius) that return from
+        an observed ship of ``g`` (the ray passes within half a ship length of its position
+        and its range ends there)."""
+        from smasv_mj.scene.hull import BEAM_SPACING_RAD, N_BEAMS
+
+        theta = np.arange(N_BEAMS) * BEAM_SPACING_RAD  # clockwise from the bow
+        ux, uy = np.cos(theta), np.sin(theta)  # own frame: x ahead, y to starboard
+        px, py = g["px"][:, :, None], g["py"][:, :, None]  # (n, slots, 1)
+        along = px * ux + py * uy
+        across = np.abs(-px * uy + py * ux)
+        half = 0.5 * self.length_m
+        r = lidar * self.radar_m
+        return (
+            g["present"][:, :, None]
+            & (along > 0.0)
+            & (across <= half)
+            & (r[:, None, :] >= along - 2.0 * half)
+            & (r[:, None, :] <= along + half)
+        ).any(axis=1)
+
+    def _blocked(self, obs: np.ndarray, g: dict[str, np.ndarray], desired: np.ndarray):
+        """``(m, candidates)`` bool: candidate courses ``desired`` (rad from the bow) the lidar
+        sees blocked closer than ``obstacle_clearance_m`` (ships' own returns left out) on the
+        arc the bow sweeps to reach them, one beam spacing either side."""
+        from smasv_mj.scene.hull import BEAM_SPACING_RAD, N_BEAMS
+
+        lidar = np.array(obs[:, self._slice["lidar"]], dtype=np.float64)
+        lidar[self._ship_returns(lidar, g)] = 1.0
+        r = lidar * self.radar_m  # (m, beams)
+        theta = _wrap_pi(np.arange(N_BEAMS) * BEAM_SPACING_RAD)[None, None, :]
+        to = _wrap_pi(desired)[:, :, None]
+        lo, hi = np.minimum(to, 0.0), np.maximum(to, 0.0)  # the arc the bow sweeps, turning
+        swept = (theta >= lo - BEAM_SPACING_RAD) & (theta <= hi + BEAM_SPACING_RAD)
+        clearance = np.where(swept, r[:, None, :], np.inf).min(axis=2)
+        return clearance < self.obstacle_clearance_m
 
     def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """``(action (N, 1) in [-1, 1], acts (N,) bool)``: the teacher's rudder and whether
@@ -353,7 +399,12 @@ class ColregsTeacher:
         worst = np.where((tc < 0.0) | ~present[:, :, None], np.inf, dc).min(
             axis=1
         )  # (m, candidates): the closest predicted CPA on each course
-        ok = worst >= self.clear_m
+        open_ = np.ones_like(worst, dtype=bool)
+        if self.obstacle_clearance_m is not None:
+            open_ = ~self._blocked(obs[rows], g, chi_r + side * self.alterations[None, :])
+            worst = np.where(open_, worst, -np.inf)
+            any_threat = any_threat & open_.any(axis=1)  # all blocked: silent (Rule 2(b))
+        ok = (worst >= self.clear_m) & open_
         # Acting as the stand-on vessel (Rule 17(a)(ii), (b): the give-way vessel has not acted
         # and the CPA is close): the alteration that best aids, the largest closest CPA.
         late = (must_act & (g["stand_on_cross"] | overtaken))[i, k] & self.rules_13d_17b
