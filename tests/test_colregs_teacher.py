@@ -551,13 +551,14 @@ def test_obstacle_on_the_starboard_arc_silences_the_teacher(teacher_obstacles):
         assert acts and a[0] == plain(o)[0][0] > 0.5
 
 
-def test_obstacle_beyond_a_small_alteration_picks_a_larger_one():
-    """Blocked only on the far part of the arc (beam 6, abeam), the 30 deg alteration stays
-    open (its arc reaches beam 3 at most), so the teacher still alters to starboard."""
-    t = ColregsTeacher(KEYS, SIZES, rules_13d_17b=True, obstacle_clearance_m=S1)
+def test_obstacle_abeam_leaves_the_small_alterations_open(teacher_obstacles):
+    """Blocked only abeam (beam 6, 90 deg), the small alterations' arcs (up to 60 deg, beam 5
+    at most with the margin) stay open: the teacher alters as the lidar-blind one does, which
+    takes the smallest clearing alteration."""
+    plain = ColregsTeacher(KEYS, SIZES, rules_13d_17b=True)
     obs = _with_lidar(observation([at(3.0, 45.0, 270.0, 12.0)]), {6: 400.0})
-    a, acts = t(obs)
-    assert acts and a[0] > 0.0
+    a, acts = teacher_obstacles(obs)
+    assert acts and a[0] == plain(obs)[0][0] > 0.0
 
 
 def test_the_ships_own_return_does_not_block(teacher_obstacles):

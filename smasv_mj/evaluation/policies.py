@@ -13,15 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.colregs import SAFE_DISTANCE_M
 from smasv_mj.evaluation.autopilot_policy import AutopilotPolicy
 
-BUILTIN = ("pretrained", "autopilot", "random", "teacher", "teacher-13d-17b")
-TEACHER_BASE = "pretrained-static"
-"""Where the teacher is silent, the ``teacher`` policies steer with this shipped policy."""
 TEACHER_SPECS = ("teacher", "teacher-13d-17b", "teacher-13d-17b-obstacles")
 """The ``--policy`` names of the COLREGs teacher (:class:`TeacherPolicy`)."""
-TEACHER_OBSTACLE_M = 926.0
-"""``teacher-13d-17b-obstacles``' lidar clearance (the 0.5 nm safe distance), m."""
+BUILTIN = ("pretrained", "autopilot", "random", *TEACHER_SPECS)
+TEACHER_BASE = "pretrained-static"
+"""Where the teacher is silent, the ``teacher`` policies steer with this shipped policy."""
+TEACHER_OBSTACLE_M = SAFE_DISTANCE_M
+"""``teacher-13d-17b-obstacles``' lidar clearance: the paper's 0.5 nm safe distance, m."""
 
 
 class RandomPolicy:

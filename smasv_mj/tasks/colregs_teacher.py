@@ -49,10 +49,11 @@ side, the rest of the reward (collision, proximity) must teach the trade-off. Dr
 ``env_train_traffic`` episodes with one constant-course ship to stand on for (20 episodes),
 that teacher with ``pretrained-static`` where it is silent collided with unknown cylinders in
 6 (the ship never within 955 m), 4 of them while the teacher was steering. With
-``obstacle_clearance_m`` set, an alteration whose course the lidar sees blocked (a beam within
-one beam spacing of the new course, its ships' returns removed as in :meth:`without_traffic`,
-shorter than ``obstacle_clearance_m``) is not a candidate, and where every candidate on the
-chosen side is blocked the teacher falls silent: avoiding the obstacle comes first (Rule 2(b):
+``obstacle_clearance_m`` set, an alteration is not a candidate where the lidar sees the arc
+the bow sweeps to reach it blocked (a beam from the bow to the new course, one beam spacing
+either side, shorter than ``obstacle_clearance_m``, the ships' own returns removed as in
+:meth:`without_traffic`), and where every candidate on the chosen side is blocked the
+teacher falls silent: avoiding the obstacle comes first (Rule 2(b):
 departing from the Rules to avoid immediate danger), and the policy that steers where the
 teacher is silent is the obstacle-avoiding one. At 926 m the same 20 episodes end in 2
 collisions (40 episodes of the task's own traffic mix: 5 against 8); the open-sea COLREG
@@ -401,12 +402,11 @@ class ColregsTeacher:
         worst = np.where((tc < 0.0) | ~present[:, :, None], np.inf, dc).min(
             axis=1
         )  # (m, candidates): the closest predicted CPA on each course
-        open_ = np.ones_like(worst, dtype=bool)
         if self.obstacle_clearance_m is not None:
-            open_ = ~self._blocked(obs[rows], g, chi_r + side * self.alterations[None, :])
-            worst = np.where(open_, worst, -np.inf)
-            any_threat = any_threat & open_.any(axis=1)  # all blocked: silent (Rule 2(b))
-        ok = (worst >= self.clear_m) & open_
+            blocked = self._blocked(obs[rows], g, chi_r + side * self.alterations[None, :])
+            worst = np.where(blocked, -np.inf, worst)
+            any_threat = any_threat & ~blocked.all(axis=1)  # all blocked: silent (Rule 2(b))
+        ok = worst >= self.clear_m  # a blocked course reads -inf
         # Acting as the stand-on vessel (Rule 17(a)(ii), (b): the give-way vessel has not acted
         # and the CPA is close): the alteration that best aids, the largest closest CPA.
         late = (must_act & (g["stand_on_cross"] | overtaken))[i, k] & self.rules_13d_17b
