@@ -324,7 +324,8 @@ def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
     class FakeTeacher:  # acts on the states with x0 > 0, asks for full starboard there
         def label(self, x):
             mask = x[:, 0] > 0
-            return np.where(mask[:, None], 1.0, 0.0), mask, np.zeros(len(x), dtype=bool)
+            none = np.zeros(len(x), dtype=bool)
+            return np.where(mask[:, None], 1.0, 0.0), mask, none, none
 
     means = {}
     for w in (0.0, 5.0):
@@ -337,6 +338,57 @@ def test_sac_teacher_term_pulls_the_actor_where_the_teacher_acts():
         means[w] = (float(mu[obs[:, 0] > 0].mean()), float(mu[obs[:, 0] <= 0].mean()))
     assert means[5.0][0] > 0.5 and means[5.0][0] > means[0.0][0] + 0.3
     assert abs(means[5.0][1] - means[0.0][1]) < means[5.0][0] - means[0.0][0]
+
+
+def test_sac_teacher_late_weight_weighs_only_the_late_states():
+    """The late states' share of the teacher term is multiplied; the others' is unchanged."""
+    from smasv_mj.agents.common import ConfigError
+    from smasv_mj.agents.sac import SACConfig
+
+    with pytest.raises((ConfigError, ValueError), match="teacher_late_weight"):
+        SACConfig(teacher_late_weight=0.5).validate()
+    gen = torch.Generator().manual_seed(3)
+    obs = torch.randn(64, 4, generator=gen)
+    q = torch.tensor(1.0)
+
+    def fake(late_rows):
+        class FakeTeacher:  # acts everywhere towards full starboard; late where asked
+            def label(self, x):
+                acts = np.ones(len(x), dtype=bool)
+                late = np.zeros(len(x), dtype=bool)
+                late[late_rows] = True
+                return np.ones((len(x), 1)), acts, np.zeros(len(x), dtype=bool), late
+
+        return FakeTeacher()
+
+    terms = {}
+    for w, rows in ((1.0, []), (1.0, list(range(16))), (5.0, []), (5.0, list(range(16)))):
+        torch.manual_seed(0)
+        agent = _small_sac(4, fake(rows), teacher_weight=1.0, teacher_late_weight=w)
+        terms[w, len(rows)] = float(agent._bc_terms(obs, q))
+    with torch.no_grad():
+        torch.manual_seed(0)
+        agent = _small_sac(4, fake([]), teacher_weight=1.0)
+        gap = (agent.actor.deterministic(obs) - 1.0).pow(2).sum(-1)
+    assert terms[1.0, 0] == pytest.approx(float(gap.mean()), rel=1e-5)
+    assert terms[1.0, 16] == pytest.approx(terms[1.0, 0]) == pytest.approx(terms[5.0, 0])
+    expected = float((gap.sum() + 4.0 * gap[:16].sum()) / 64)  # 16 late rows weigh 5 times
+    assert terms[5.0, 16] == pytest.approx(expected, rel=1e-5)
+
+
+def test_late_states_are_those_acting_for_a_ship_the_own_ship_stands_on_for(teacher):
+    far_port = at(3.0, -45.0, 90.0, 12.0)  # crossing from port, far: stand on (silent)
+    near_port = at(0.9, -45.0, 90.0, 12.0)  # within 1 nm, still on collision course: act
+    stbd = at(3.0, 45.0, 270.0, 12.0)  # crossing from starboard: give way
+    astern = at(0.8, 180.0, 0.0, 18.0)  # overtaking from dead astern, inside 1 nm: act
+    batch = np.stack(
+        [observation([far_port]), observation([near_port]), observation([stbd]),
+         observation([astern]), observation()]
+    )  # fmt: skip
+    _, acts, _, late = teacher.label(batch)
+    assert acts.tolist() == [False, True, True, True, False]
+    assert late.tolist() == [False, True, False, True, False]
+    assert not (late & ~acts).any()
 
 
 def test_sac_teacher_weight_needs_a_teacher():
@@ -401,7 +453,7 @@ def test_stand_on_states_are_those_before_rule_17_a_ii(teacher):
         [observation(), observation([far_port]), observation([near_port]), observation([stbd])]
     )
     assert teacher.stand_on(batch).tolist() == [False, True, False, False]
-    action, acts, stand_on = teacher.label(batch)  # the learner's one-pass reading
+    action, acts, stand_on, late = teacher.label(batch)  # the learner's one-pass reading
     assert np.array_equal(stand_on, teacher.stand_on(batch))
     assert np.array_equal(acts, teacher(batch)[1]) and np.array_equal(action, teacher(batch)[0])
     # A give-way duty to another ship overrides standing on (the teacher acts there).
@@ -445,7 +497,8 @@ def test_sac_hold_term_pulls_the_actor_to_its_own_no_ship_action():
 
     class FakeTeacher:  # stands on where x0 > 0; with no ship, x1 reads 0
         def label(self, x):
-            return np.zeros((len(x), 1)), np.zeros(len(x), dtype=bool), x[:, 0] > 0
+            none = np.zeros(len(x), dtype=bool)
+            return np.zeros((len(x), 1)), none, x[:, 0] > 0, none
 
         def without_traffic(self, x):
             out = np.array(x)

@@ -104,6 +104,12 @@ class SACConfig(OffPolicyConfig):
         "one is (ColregsTeacher.obstacle_clearance_m; 926 m, the safe distance, is the value "
         "measured); 0: the teacher ignores the lidar",
     )
+    teacher_late_weight: float = field(
+        1.0,
+        "factor on teacher_weight's term in the states where the own ship acts as the stand-on "
+        "vessel (Rule 17(a)(ii), (b): the give-way vessel has not acted; ColregsTeacher.label's "
+        "late mask), the rarest of the teacher's labels; 1: every acting state weighs the same",
+    )
     hold_weight: float = field(
         0.0,
         "weight of a term ‖μ(s) − sg(μ(s₀))‖² on the replayed states where the own ship stands "
@@ -148,6 +154,10 @@ class SACConfig(OffPolicyConfig):
         require(self.bc_weight >= 0, f"bc_weight must be >= 0, got {self.bc_weight}")
         require(self.teacher_weight >= 0, f"teacher_weight must be >= 0, got {self.teacher_weight}")
         require(self.hold_weight >= 0, f"hold_weight must be >= 0, got {self.hold_weight}")
+        require(
+            self.teacher_late_weight >= 1,
+            f"teacher_late_weight must be >= 1, got {self.teacher_late_weight}",
+        )
         require(
             self.teacher_obstacle_m >= 0,
             f"teacher_obstacle_m must be >= 0, got {self.teacher_obstacle_m}",
@@ -319,12 +329,19 @@ class SAC(OffPolicyAgent):
         out = self._zero
         obs_np = None if self.teacher is None else obs.detach().cpu().numpy()
         if obs_np is not None:  # one reading of the batch serves both terms
-            a_t, mask, stand_on = self.teacher.label(obs_np)
+            a_t, mask, stand_on, late = self.teacher.label(obs_np)
         if c.teacher_weight > 0:
             acts = torch.from_numpy(mask.astype(np.float32)).to(obs.device)
             a_t = torch.from_numpy(a_t.astype(np.float32)).to(obs.device)
             gap = (mu - a_t).pow(2).sum(-1)
-            out = out + c.teacher_weight * q_scale * (gap * acts).sum() / acts.sum().clamp(min=1)
+            # The late states weigh teacher_late_weight times; the mean stays over the acting
+            # states, so the others weigh what they did without the factor.
+            w = acts * (
+                1.0
+                + (c.teacher_late_weight - 1.0)
+                * torch.from_numpy(late.astype(np.float32)).to(obs.device)
+            )
+            out = out + c.teacher_weight * q_scale * (gap * w).sum() / acts.sum().clamp(min=1)
             taken = torch.maximum(taken, acts)
         if c.hold_weight > 0:
             if stand_on.any():

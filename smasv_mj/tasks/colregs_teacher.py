@@ -356,13 +356,15 @@ class ColregsTeacher:
         the Rules ask the own ship to act in that state (elsewhere the action is 0 and
         meaningless)."""
         obs = np.asarray(obs, dtype=np.float64)
-        action, acts, _ = self.label(obs)
+        action, acts, _, _ = self.label(obs)
         return (action[0], acts[0]) if obs.ndim == 1 else (action, acts)
 
-    def label(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(action (N, 1), acts (N,), stand_on (N,))`` for a batch: :meth:`__call__`'s two
-        and :meth:`stand_on`'s mask from one reading of the geometry (what a learner that uses
-        both needs per replay batch)."""
+    def label(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(action (N, 1), acts (N,), stand_on (N,), late (N,))`` for a batch: :meth:`__call__`'s
+        two, :meth:`stand_on`'s mask and ``late``, the acting states where the ship acted for
+        is one the own ship stands on for and Rule 17(a)(ii) has been reached (it acts because
+        the give-way vessel has not: the rarest of the teacher's labels), from one reading of
+        the geometry (what a learner that uses them needs per replay batch)."""
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         if obs.shape[1] != self.obs_dim:
             raise ValueError(f"ColregsTeacher: expected {self.obs_dim} inputs, got {obs.shape[1]}")
@@ -371,9 +373,10 @@ class ColregsTeacher:
         action = np.zeros((n, 1))
         acts = np.zeros(n, dtype=bool)
         stand_on = np.zeros(n, dtype=bool)
+        late_rows = np.zeros(n, dtype=bool)
         rows = np.flatnonzero((tr[:, :, 0] > 0.5).any(axis=1))
         if rows.size == 0:
-            return action, acts, stand_on
+            return action, acts, stand_on, late_rows
         g = self._geometry(obs[rows])
         if self.rules_13d_17b:
             g = self._still_overtaken(g)
@@ -384,7 +387,7 @@ class ColregsTeacher:
         any_threat = threat.any(axis=1)
         stand_on[rows] = hold.any(axis=1) & ~any_threat
         if not any_threat.any():
-            return action, acts, stand_on
+            return action, acts, stand_on, late_rows
         # Side: the nearest threat's (port only when overtaken from the starboard quarter).
         d_threat = np.where(threat, d, np.inf)
         k = np.argmin(d_threat, axis=1)
@@ -409,7 +412,8 @@ class ColregsTeacher:
         ok = worst >= self.clear_m  # a blocked course reads -inf
         # Acting as the stand-on vessel (Rule 17(a)(ii), (b): the give-way vessel has not acted
         # and the CPA is close): the alteration that best aids, the largest closest CPA.
-        late = (must_act & (g["stand_on_cross"] | overtaken))[i, k] & self.rules_13d_17b
+        acting_as_stand_on = (must_act & (g["stand_on_cross"] | overtaken))[i, k]
+        late = acting_as_stand_on & self.rules_13d_17b
         first = np.where(ok.any(axis=1) & ~late, ok.argmax(axis=1), worst.argmax(axis=1))
         desired = chi_r[:, 0] + side[:, 0] * self.alterations[first]  # from the bow
         r = vel[:, 2] * self.speed_ms / self.length_m
@@ -417,4 +421,5 @@ class ColregsTeacher:
         a = np.clip(delta / self.max_rudder_rad, -1.0, 1.0)
         action[rows, 0] = np.where(any_threat, a, 0.0)
         acts[rows] = any_threat
-        return action, acts, stand_on
+        late_rows[rows] = any_threat & acting_as_stand_on
+        return action, acts, stand_on, late_rows
