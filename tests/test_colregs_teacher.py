@@ -347,6 +347,8 @@ def test_sac_teacher_late_weight_weighs_only_the_late_states():
 
     with pytest.raises((ConfigError, ValueError), match="teacher_late_weight"):
         SACConfig(teacher_late_weight=0.5).validate()
+    with pytest.raises((ConfigError, ValueError), match="teacher_late_weight"):
+        SACConfig(teacher_late_weight=5.0).validate()  # with no teacher term to weigh
     gen = torch.Generator().manual_seed(3)
     obs = torch.randn(64, 4, generator=gen)
     q = torch.tensor(1.0)

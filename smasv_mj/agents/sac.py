@@ -159,6 +159,10 @@ class SACConfig(OffPolicyConfig):
             f"teacher_late_weight must be >= 1, got {self.teacher_late_weight}",
         )
         require(
+            self.teacher_late_weight == 1 or self.teacher_weight > 0,
+            "teacher_late_weight weighs teacher_weight's term: it needs teacher_weight > 0",
+        )
+        require(
             self.teacher_obstacle_m >= 0,
             f"teacher_obstacle_m must be >= 0, got {self.teacher_obstacle_m}",
         )

@@ -361,10 +361,11 @@ class ColregsTeacher:
 
     def label(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(action (N, 1), acts (N,), stand_on (N,), late (N,))`` for a batch: :meth:`__call__`'s
-        two, :meth:`stand_on`'s mask and ``late``, the acting states where the ship acted for
-        is one the own ship stands on for and Rule 17(a)(ii) has been reached (it acts because
-        the give-way vessel has not: the rarest of the teacher's labels), from one reading of
-        the geometry (what a learner that uses them needs per replay batch)."""
+        two, :meth:`stand_on`'s mask and ``late``: the acting states in which the ship the
+        teacher acts for (the nearest threat) is one the own ship stands on for and Rule
+        17(a)(ii) has been reached, so it acts because the give-way vessel has not (the rarest
+        of the teacher's labels); all from one reading of the geometry (what a learner that
+        uses them needs per replay batch)."""
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         if obs.shape[1] != self.obs_dim:
             raise ValueError(f"ColregsTeacher: expected {self.obs_dim} inputs, got {obs.shape[1]}")
