@@ -71,6 +71,10 @@ class Policy:
             (norm["mean"].float(), norm["std"].float(), float(norm["clip"])) if norm else None
         )
         self.meta = {k: v for k, v in meta.items() if k != "policy"}
+        from smasv_mj.agents.stand_on_gate import gate_for
+
+        # Rule 17(a)(i) in front of the actor where the file asks for it (agents.stand_on_gate).
+        self.gate = gate_for(meta)
 
     def flatten(self, obs) -> np.ndarray:
         if isinstance(obs, Mapping):
@@ -114,7 +118,10 @@ class Policy:
         return _Adapted()
 
     def __call__(self, obs) -> np.ndarray:
-        x = torch.from_numpy(self.flatten(obs)).reshape(1, -1)
+        flat = self.flatten(obs)
+        if self.gate is not None:
+            flat = self.gate(flat)
+        x = torch.from_numpy(flat).reshape(1, -1)
         with torch.inference_mode():
             if self._norm is not None:
                 mean, std, clip = self._norm
@@ -124,7 +131,7 @@ class Policy:
 
 
 def policy_meta_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
-    return {
+    meta = {
         "format": POLICY_FORMAT,
         "algo": ckpt["algo"],
         "task": ckpt["run_config"]["task"],
@@ -135,6 +142,10 @@ def policy_meta_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
         "episodes": ckpt["counters"]["episodes"],
         "policy": ckpt["policy"],
     }
+    if ckpt["run_config"].get("stand_on_gate"):  # the run acted through it: so does its policy
+        meta["stand_on_gate"] = True
+        meta["obs_sizes"] = list(ckpt["obs_sizes"])
+    return meta
 
 
 def load_policy(source: str | Path = "pretrained") -> Policy:
@@ -161,6 +172,12 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
         elif not path.exists():
             raise CheckpointNotFoundError(f"{source}: no such policy file")
     meta = load_policy_file(path)
+    from smasv_mj.agents.stand_on_gate import gate_for
+
+    try:
+        gate_for(meta, str(path))  # a clear error for a damaged gate entry, naming the file
+    except ValueError as exc:
+        raise CheckpointError(str(exc)) from None
     try:
         return Policy(meta)
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:

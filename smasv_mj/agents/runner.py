@@ -89,6 +89,12 @@ class RunConfig:
         "a policy file (or 'pretrained-static') whose actor starts this run's actor: inputs "
         "matched by observation key, new inputs start at zero weight (smasv_mj.agents.warm_start)",
     )
+    stand_on_gate: bool = field(
+        False,
+        "act through the Rule 17(a)(i) gate (smasv_mj.agents.stand_on_gate) while exploring "
+        "and evaluating: where the own ship stands on, the actor sees the observation with "
+        "the observed ships left out; its policy files carry the gate",
+    )
     task_options: dict = dataclasses.field(
         default_factory=dict,
         metadata={
@@ -114,6 +120,10 @@ class RunConfig:
             f"collectors > 0 needs a replay-based algo (sac, ddpg), not {self.algo!r}",
         )
         require(bool(self.task), "task must not be empty")
+        require(
+            not (self.stand_on_gate and self.collectors),
+            "stand_on_gate acts in this process: it needs collectors = 0",
+        )
 
 
 def episode_seed(seed: int, episode: int, stream: int = 0) -> int:
@@ -199,6 +209,18 @@ class Trainer:
         self.obs_dim = int(self.env.observation_space.shape[0])
         self.act_dim = int(self.env.action_space.shape[0])
         self.obs_keys = observation_keys(self.env)
+        sizes = getattr(self.env.unwrapped, "observation_sizes", None)
+        self.obs_sizes = None if sizes is None else [int(n) for n in sizes]
+        self.gate = None
+        if run.stand_on_gate:
+            from smasv_mj.agents.stand_on_gate import StandOnGate
+
+            if self.obs_keys is None or self.obs_sizes is None:
+                raise ConfigError("stand_on_gate needs one of our tasks (its observation keys)")
+            try:
+                self.gate = StandOnGate(self.obs_keys, self.obs_sizes)
+            except ValueError as exc:
+                raise ConfigError(f"stand_on_gate with task {run.task!r}: {exc}") from None
         self.agent = agent_cls(self.obs_dim, self.act_dim, algo_cfg, self.device, run.seed)
         self.agent.total_steps = run.total_steps
         if run.init_policy and resume is None:
@@ -233,6 +255,7 @@ class Trainer:
             "obs_dim": self.obs_dim,
             "act_dim": self.act_dim,
             "obs_keys": self.obs_keys,
+            "obs_sizes": self.obs_sizes,
             "counters": {
                 "global_step": self.global_step,
                 "episodes": self.episodes,
@@ -273,6 +296,7 @@ class Trainer:
                 "obs_dim": self.obs_dim,
                 "act_dim": self.act_dim,
                 "obs_keys": self.obs_keys,
+                "obs_sizes": self.obs_sizes,
                 "counters": counters,
                 "policy": self.agent.policy_state(),
             }
@@ -344,7 +368,7 @@ class Trainer:
         for i in range(episodes or self.run.eval_episodes):
             seed = episode_seed(self.run.seed, i, stream=self.eval_stream)
             try:
-                rec = run_episode(self.eval_env, self.agent.act, seed=seed, on_step=check_stop)
+                rec = run_episode(self.eval_env, self._act, seed=seed, on_step=check_stop)
             except _Stopped:
                 return None
             returns.append(_sum_in_order(rec.reward[1:]))
@@ -356,6 +380,10 @@ class Trainer:
             "eval/success_rate": float(np.mean(success)),
             "eval/collision_rate": float(np.mean(collision)),
         }
+
+    def _act(self, obs) -> np.ndarray:
+        """The deterministic action evaluation takes: through the gate when the run has one."""
+        return self.agent.act(obs if self.gate is None else self.gate(obs))
 
     # --- the loop ---------------------------------------------------------------------------
     def train(self) -> int:
@@ -433,7 +461,9 @@ class Trainer:
 
     def _step(self, obs: np.ndarray, episode: _EpisodeSums, logs: _SessionLogs) -> np.ndarray:
         """One environment step and what the agent learns from it; the next observation."""
-        action = self.agent.explore(obs)
+        # The stored transition keeps the observation as sailed (the critic sees the ships);
+        # only what the actor is fed passes the gate.
+        action = self.agent.explore(obs if self.gate is None else self.gate(obs))
         next_obs, reward, terminated, truncated, info = self.env.step(action)
         check_finite("observation", next_obs, self.global_step)
         check_finite("reward", reward, self.global_step)

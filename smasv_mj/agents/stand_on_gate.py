@@ -1,0 +1,159 @@
+"""Rule 17(a)(i) in front of a policy: where the own ship stands on, it sees no ship.
+
+Rule 17(a)(i): where one of two vessels is to keep out of the way, the other shall keep her
+course and speed. A learned policy that sees the ship it stands on for reacts to it (its lidar
+returns, its ``traffic`` row), and SAC's critic, which prices every close pass, pulls it off its
+course long before the Rules allow: trained with ships, the shipped policies held the stand-on
+course in about a third of the COLREG battery's stand-on encounters, however the actor's loss
+was weighted. The gate makes the rule structural instead of learned: it transforms the
+observation, not the action. In the states where the COLREGs teacher's reading
+(:meth:`smasv_mj.tasks.colregs_teacher.ColregsTeacher.stand_on`: risk with a ship that must keep
+out of the own ship's way, Rule 17(a)(ii) not yet reached, and no observed ship the own ship
+must act for) says the own ship stands on, the policy is fed the same observation with the
+observed ships left out (:meth:`~smasv_mj.tasks.colregs_teacher.ColregsTeacher.without_traffic`:
+their traffic rows zeroed, the lidar beams that return from them reset to open water), so it
+steers what it would steer with no ship there: what evaluation's stand-on hold measures against
+the no-target twin. Everywhere else (no ship, a give-way duty, Rule 17(a)(ii) reached: the
+give-way vessel has plainly not acted) the observation passes unchanged, and what the policy
+does there is learned.
+
+Where it acts: a policy file with ``"stand_on_gate": true`` (and the ``obs_sizes`` it needs)
+applies it on every call (:class:`smasv_mj.agents.policy.Policy`), so every evaluation, video
+and multi-ship run of that file keeps it; a training run with ``stand_on_gate = true``
+(:class:`smasv_mj.agents.runner.RunConfig`) acts through it while exploring and evaluating, so
+the critic learns from the episodes the gated policy sails, and writes it into its policy files.
+``python -m smasv_mj.agents.stand_on_gate IN OUT`` writes a gated copy of an existing policy file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+GATE_KEY = "stand_on_gate"
+"""Policy-file key: true when the file's actor is meant to be fed through the gate."""
+SIZES_KEY = "obs_sizes"
+"""Policy-file key: the sizes of ``obs_keys``' entries (the gate slices the flat vector)."""
+REQUIRED_KEYS = ("target", "velocity", "lidar", "traffic")
+"""Observation entries the gate reads (the teacher's geometry, and the beams it resets)."""
+
+
+class StandOnGate:
+    """``gate(obs) -> obs'``: a flat observation (or an (N, obs_dim) batch) with the observed
+    ships left out where the own ship stands on (module docstring), unchanged elsewhere.
+
+    Raises:
+        ValueError: ``keys`` lacks one of :data:`REQUIRED_KEYS`, or ``sizes`` does not match.
+    """
+
+    def __init__(self, keys: Sequence[str], sizes: Sequence[int]):
+        from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+
+        keys, sizes = [str(k) for k in keys], [int(n) for n in sizes]
+        if len(keys) != len(sizes):
+            raise ValueError(f"{len(keys)} observation keys but {len(sizes)} sizes")
+        missing = [k for k in REQUIRED_KEYS if k not in keys]
+        if missing:
+            raise ValueError(
+                f"the stand-on gate needs the observation entries {list(REQUIRED_KEYS)}; "
+                f"missing {missing} (keys {keys})"
+            )
+        # Rule 13(d)'s reading: a ship coming up from abaft the beam stays an overtaking ship
+        # (the own ship stands on for it) after the own ship has turned.
+        self.teacher = ColregsTeacher(keys, sizes, rules_13d_17b=True)
+        self.obs_dim = int(sum(sizes))
+
+    def mask(self, obs) -> np.ndarray:
+        """``(N,)`` bool: the rows of ``obs`` in which the own ship stands on."""
+        return self.teacher.stand_on(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
+
+    def __call__(self, obs) -> np.ndarray:
+        x = np.asarray(obs)
+        batch = np.atleast_2d(x)
+        if batch.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"the stand-on gate expects {self.obs_dim} numbers, got {batch.shape[-1]}"
+            )
+        rows = self.mask(batch)
+        if not rows.any():
+            return x
+        out = np.array(batch, dtype=x.dtype if x.dtype.kind == "f" else np.float64)
+        out[rows] = self.teacher.without_traffic(batch[rows]).astype(out.dtype)
+        return out if x.ndim > 1 else out[0]
+
+
+def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
+    """The gate a policy file's metadata asks for (None when ``stand_on_gate`` is absent or
+    false).
+
+    Raises:
+        ValueError: the entry is not a bool, ``obs_keys`` / ``obs_sizes`` are missing or do not
+            fit ``obs_dim``; the message names ``where``.
+    """
+    on = meta.get(GATE_KEY, False)
+    if not isinstance(on, bool):
+        raise ValueError(f"{where}: {GATE_KEY} must be true or false, got {on!r}")
+    if not on:
+        return None
+    keys, sizes = meta.get("obs_keys"), meta.get(SIZES_KEY)
+    if not keys or not sizes:
+        raise ValueError(f"{where}: {GATE_KEY} is true but obs_keys / {SIZES_KEY} are missing")
+    if sum(int(n) for n in sizes) != int(meta["obs_dim"]):
+        raise ValueError(
+            f"{where}: {SIZES_KEY} {list(sizes)} add up to {sum(int(n) for n in sizes)}, "
+            f"not obs_dim {meta['obs_dim']}"
+        )
+    try:
+        return StandOnGate(keys, sizes)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m smasv_mj.agents.stand_on_gate IN OUT [--task T]``: a gated copy of IN."""
+    from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
+    from smasv_mj.agents.envs import make_env, observation_keys
+
+    ap = argparse.ArgumentParser(prog="python -m smasv_mj.agents.stand_on_gate", description=main.__doc__)
+    ap.add_argument("source", type=Path, help="a policy file (policy.pt, a snapshot)")
+    ap.add_argument("out", type=Path, help="where to write the gated copy")
+    ap.add_argument(
+        "--task",
+        default=None,
+        help="task whose observation layout the file was trained on (default: the file's task)",
+    )
+    args = ap.parse_args(argv)
+    try:
+        meta = load_policy_file(args.source)
+    except (CheckpointError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    task = args.task or meta.get("task")
+    env = make_env(task, seed=0)
+    keys = observation_keys(env)
+    sizes = [int(n) for n in env.unwrapped.observation_sizes]
+    if meta.get("obs_keys") and list(meta["obs_keys"]) != list(keys):
+        print(
+            f"error: {args.source}: its observation keys {meta['obs_keys']} are not task "
+            f"{task!r}'s {keys}",
+            file=sys.stderr,
+        )
+        return 2
+    out = {**meta, GATE_KEY: True, SIZES_KEY: sizes, "obs_keys": list(keys)}
+    try:
+        gate_for(out, str(args.source))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save_checked(out, args.out)
+    print(f"wrote {args.out}: {args.source} behind the Rule 17(a)(i) stand-on gate")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
