@@ -118,7 +118,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
     from smasv_mj.agents.envs import make_env, observation_keys
 
-    ap = argparse.ArgumentParser(prog="python -m smasv_mj.agents.stand_on_gate", description=main.__doc__)
+    ap = argparse.ArgumentParser(
+        prog="python -m smasv_mj.agents.stand_on_gate", description=main.__doc__
+    )
     ap.add_argument("source", type=Path, help="a policy file (policy.pt, a snapshot)")
     ap.add_argument("out", type=Path, help="where to write the gated copy")
     ap.add_argument(
@@ -131,6 +133,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         meta = load_policy_file(args.source)
     except (CheckpointError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    lacking = [k for k in REQUIRED_KEYS if k not in (meta.get("obs_keys") or REQUIRED_KEYS)]
+    if lacking:
+        print(
+            f"error: {args.source}: the policy has no {lacking} input (it never saw ships): "
+            "nothing to gate",
+            file=sys.stderr,
+        )
         return 2
     task = args.task or meta.get("task")
     env = make_env(task, seed=0)
