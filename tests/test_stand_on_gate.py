@@ -78,7 +78,8 @@ def test_gate_refuses_an_observation_it_cannot_read():
 
 @pytest.fixture(scope="module")
 def pretrained_meta():
-    return load_policy_file(PRETRAINED_PATH)
+    """The shipped policy's actor without its gate (the shipped file carries one)."""
+    return {**load_policy_file(PRETRAINED_PATH), "stand_on_gate": False}
 
 
 def gated(meta):
@@ -199,6 +200,7 @@ def test_gated_policy_holds_on_battery_encounters_it_stands_on_for():
     from smasv_mj.evaluation.policies import PolicySource
 
     policy = Policy(gated(load_policy_file(PRETRAINED_PATH)))
+    assert load_policy("pretrained").gate is not None  # the shipped file is gated itself
     source = PolicySource("gated", "pretrained + stand-on gate", policy)
     res = run_battery(source, 2, 1, log=lambda *a: None, types=("crossing_stand_on", "overtaken"))
     rows = [t["stand_on"] for e in res["episodes"] for t in e["targets"] if "stand_on" in t]
