@@ -13,7 +13,13 @@ from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_c
 from smasv_mj.agents.policy import PRETRAINED_DIR, PRETRAINED_PATH, Policy, load_policy
 from smasv_mj.agents.stand_on_gate import StandOnGate, gate_for, main
 from smasv_mj.tasks.colregs_teacher import ColregsTeacher
-from tests.test_colregs_teacher import KEYS, SIZES, at, observation
+from tests.test_colregs_teacher import (  # noqa: F401 (_one_torch_thread: autouse fixture)
+    KEYS,
+    SIZES,
+    _one_torch_thread,
+    at,
+    observation,
+)
 
 FAR_PORT = at(3.0, -45.0, 90.0, 12.0)  # crossing from port: the other ship gives way
 NEAR_PORT = at(0.9, -45.0, 90.0, 12.0)  # within 1 nm, still on collision course: 17(a)(ii)
@@ -29,14 +35,6 @@ def gate():
 @pytest.fixture(scope="module")
 def teacher():
     return ColregsTeacher(KEYS, SIZES, rules_13d_17b=True)
-
-
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def test_gate_leaves_the_ships_out_only_where_the_own_ship_stands_on(gate, teacher):
