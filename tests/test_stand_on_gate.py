@@ -189,6 +189,13 @@ def test_run_config_acts_through_the_gate_and_its_policy_files_carry_it(tmp_path
         assert meta["stand_on_gate"] is True, path
         assert meta["obs_sizes"] == list(SIZES), path
     assert load_policy(tmp_path / "run").gate is not None
+    # Its export ships the gate in the file and says so on the card.
+    from smasv_mj.agents.export import main as export_main
+
+    out = tmp_path / "shipped" / "gated.pt"
+    assert export_main([str(tmp_path / "run"), "--out", str(out), "--episodes", "1"]) == 0
+    assert load_policy(out).gate is not None
+    assert "stand-on gate" in out.with_suffix(".md").read_text()
 
 
 def test_gated_policy_holds_on_battery_encounters_it_stands_on_for():

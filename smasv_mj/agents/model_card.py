@@ -76,6 +76,15 @@ def model_card(c: CardInputs) -> str:
         *[f"  - `{line}`" for line in c.commands],
         f"- observation: {c.meta['obs_dim']} floats, keys {c.meta['obs_keys']}; "
         f"action: {c.meta['act_dim']} in [-1, 1]",
+        *(
+            [
+                "- behind the Rule 17(a)(i) stand-on gate (smasv_mj.agents.stand_on_gate): where "
+                "the own ship stands on, the actor sees the observation with the observed ships "
+                "left out; the file carries it (`stand_on_gate = true`)"
+            ]
+            if c.meta.get("stand_on_gate")
+            else []
+        ),
         f"- configuration: `{c.run_dir / 'config.toml'}` of the run; "
         f"{c.algo} settings {dict(c.algo_config)}",
         _task_options_line(run["task"], task_options),
