@@ -142,6 +142,13 @@ def test_the_command_writes_a_gated_copy_and_refuses_a_policy_without_ships(
     assert "nothing to gate" in capsys.readouterr().err
     assert not (tmp_path / "static.pt").exists()
     assert main([str(tmp_path / "missing.pt"), str(tmp_path / "x.pt")]) == 2
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"not a policy")
+    assert main([str(corrupt), str(tmp_path / "x.pt")]) == 2
+    assert "corrupt.pt" in capsys.readouterr().err
+    assert main([str(PRETRAINED_PATH), str(tmp_path / "x.pt"), "--task", "no_such_task"]) == 2
+    assert "unknown task" in capsys.readouterr().err
+    assert not (tmp_path / "x.pt").exists()
 
 
 def test_run_config_acts_through_the_gate_and_its_policy_files_carry_it(tmp_path, monkeypatch):

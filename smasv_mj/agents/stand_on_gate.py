@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.cli import command_line
+
 GATE_KEY = "stand_on_gate"
 """Policy-file key: true when the file's actor is meant to be fed through the gate."""
 SIZES_KEY = "obs_sizes"
@@ -113,6 +115,7 @@ def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
         raise ValueError(f"{where}: {exc}") from None
 
 
+@command_line
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m smasv_mj.agents.stand_on_gate IN OUT [--task T]``: a gated copy of IN."""
     from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
