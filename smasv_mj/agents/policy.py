@@ -53,7 +53,7 @@ class Policy:
     the mapping's own order (what ``dm_control.rl.control.flatten_observation`` does).
     """
 
-    def __init__(self, meta: dict[str, Any]):
+    def __init__(self, meta: dict[str, Any], gate=None):
         p = meta["policy"]
         kind = p["kind"]
         if kind not in _ACTORS:
@@ -73,8 +73,9 @@ class Policy:
         self.meta = {k: v for k, v in meta.items() if k != "policy"}
         from smasv_mj.agents.stand_on_gate import gate_for
 
-        # Rule 17(a)(i) in front of the actor where the file asks for it (agents.stand_on_gate).
-        self.gate = gate_for(meta)
+        # Rule 17(a)(i) in front of the actor where the file asks for it (agents.stand_on_gate);
+        # ``gate``: the one load_policy already built from the same metadata.
+        self.gate = gate if gate is not None else gate_for(meta)
 
     def flatten(self, obs) -> np.ndarray:
         if isinstance(obs, Mapping):
@@ -175,11 +176,11 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
     from smasv_mj.agents.stand_on_gate import gate_for
 
     try:
-        gate_for(meta, str(path))  # a clear error for a damaged gate entry, naming the file
+        gate = gate_for(meta, str(path))  # a damaged gate entry: an error naming the file
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     try:
-        return Policy(meta)
+        return Policy(meta, gate=gate)
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
         # load_state_dict: missing or misshapen weights for the recorded actor.
         detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
