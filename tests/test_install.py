@@ -62,6 +62,11 @@ out["gym_obs"] = int(obs.shape[0])
 from importlib.metadata import entry_points
 eps = entry_points(group="gymnasium.envs")
 out["entry_points"] = [e.value for e in eps if e.name == "smasv_mj"]
+from smasv_mj.agents import load_policy
+pol = load_policy("pretrained")  # the shipped file, from the installed package, gate and all
+env = load("env_train_traffic", seed=0)
+a = pol(env.reset().observation)
+out["pretrained"] = {"gated": pol.gate is not None, "action": [float(x) for x in a]}
 print(json.dumps(out))
 """
 
@@ -138,6 +143,8 @@ def test_the_wheel_works_from_another_folder(tmp_path):
     assert all(n > 0 for _, n in out["tasks"])
     assert out["gym_obs"] > 0
     assert out["entry_points"] == ["smasv_mj.envs:register_envs"]
+    assert out["pretrained"]["gated"]
+    assert len(out["pretrained"]["action"]) == 1 and -1.0 <= out["pretrained"]["action"][0] <= 1.0
 
     run_dir = work / "runs" / "smoke"
     _run(
