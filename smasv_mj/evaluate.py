@@ -32,7 +32,9 @@ the error; the evaluation goes on, and the command exits 1 at the end.
 ``--battery colregs`` runs the COLREG evaluation battery instead
 (:mod:`smasv_mj.evaluation.battery`): ``--per-type`` (default 5) encounters of every type
 drawn from ``--seed``'s held-out stream, printed as tables per episode type and per encounter
-kind (``--json F`` keeps every episode).
+kind (``--json F`` keeps every episode). ``--room-left`` also reads, per stand-on encounter,
+the best CPA still reachable by a ship that held its course until Rule 17(a)(ii) permitted
+action (:mod:`smasv_mj.evaluation.room_left`), and the CPA share within reach.
 
 ``--ray [ADDRESS]`` runs each sea area, scenario and battery episode type as a Ray task
 (:mod:`smasv_mj.parallel`; a local Ray instance without ADDRESS) with the same results.
@@ -128,6 +130,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--per-type", type=int, default=5, help="battery: episodes per encounter type (default 5)"
     )
     p.add_argument("--json", type=Path, help="battery: write every episode's readings here")
+    p.add_argument(
+        "--room-left",
+        action="store_true",
+        help="battery: also read, per stand-on encounter, the best CPA a ship that held until "
+        "Rule 17(a)(ii) could still reach (smasv_mj.evaluation.room_left; 11 more runs each)",
+    )
     from smasv_mj.parallel import add_ray_argument
 
     add_ray_argument(p)  # one Ray task per sea area, scenario or battery episode type
@@ -624,7 +632,7 @@ def battery(args, log=print) -> dict:
     _one_torch_thread()
     log(f"COLREG battery: {args.per_type} episode(s) per type, seed {args.seed}, {source.label}")
     if args.ray is None:
-        res = run_battery(source, args.per_type, args.seed, log=log)
+        res = run_battery(source, args.per_type, args.seed, log=log, room_left=args.room_left)
     else:
         res = _battery_on_ray(args)
     res["command"] = "python -m smasv_mj.evaluate " + " ".join(sys.argv[1:])
@@ -661,8 +669,11 @@ def section_task(section: str, policy: str, seed: int, names: list, *rest) -> di
     if section == "battery":
         from smasv_mj.evaluation.battery import run_battery
 
-        (per_type,) = rest
-        return run_battery(source, per_type, seed, log=print, folder=folder, types=tuple(names))
+        per_type, room_left = rest
+        return run_battery(
+            source, per_type, seed, log=print, folder=folder, types=tuple(names),
+            room_left=room_left,
+        )  # fmt: skip
     raise ValueError(f"unknown evaluation section {section!r}")
 
 
@@ -686,7 +697,10 @@ def _battery_on_ray(args) -> dict:
     from smasv_mj.parallel import map_runs
 
     t0 = time.perf_counter()
-    jobs = [("battery", args.policy, args.seed, [t], args.per_type) for t in EPISODE_TYPES]
+    jobs = [
+        ("battery", args.policy, args.seed, [t], args.per_type, args.room_left)
+        for t in EPISODE_TYPES
+    ]
     parts = map_runs(section_task, jobs, ray_address=args.ray)
     res = dict(parts[0])
     res["episodes"] = [e for part in parts for e in part["episodes"]]

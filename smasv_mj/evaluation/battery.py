@@ -205,9 +205,12 @@ def run_battery(
     log=print,
     folder: Path | None = None,
     types: tuple[str, ...] = EPISODE_TYPES,
+    room_left: bool = False,
 ) -> dict:
     """Run the battery with ``source`` (a :class:`~smasv_mj.evaluation.PolicySource`), all
-    of :data:`EPISODE_TYPES` or the subset ``types``.
+    of :data:`EPISODE_TYPES` or the subset ``types``; with ``room_left``, also read every
+    stand-on encounter's :func:`smasv_mj.evaluation.room_left.room_left` (11 more runs each,
+    each stand-on row gets a ``room_left`` entry).
 
     Returns ``{"episodes": [...], "by_type": {...}, "by_kind": {...}, ...}``; scenario files
     go to ``folder`` (default: a temporary folder)."""
@@ -245,6 +248,12 @@ def run_battery(
         fm, targets = read_against_twin(rec, free)
         for row, spec in zip(targets, data["targets"], strict=True):
             row["kind"] = spec["label"]
+            if room_left and "stand_on" in row:
+                from smasv_mj.evaluation.room_left import room_left as read_room
+
+                row["room_left"] = read_room(
+                    data, row["target"], free, folder=folder, seed=seed, task_options=TASK_OPTIONS
+                ).as_dict()
         episodes.append(
             {
                 "name": name,
@@ -266,6 +275,11 @@ def run_battery(
             + ", ".join(f"{t['cpa_m']:.0f} m" for t in targets)
             + f", first manoeuvre {fm['side']}"
             + ("" if fm["t_s"] is None else f" at {fm['t_s'] / 60:.1f} min")
+            + "".join(
+                f", room left for {t['target']} {t['room_left']['best_cpa_m']:.0f} m"
+                for t in targets
+                if "room_left" in t
+            )
             + f", {rec.wall_s:.1f} s"
         )
     return {
@@ -276,6 +290,7 @@ def run_battery(
         "types": [t for t in EPISODE_TYPES if t in types],
         "manoeuvre_threshold_deg": math.degrees(MANOEUVRE_THRESHOLD_RAD),
         "safe_distance_m": SAFE_DISTANCE_M,
+        "room_left": bool(room_left),
         "twin_runs": len(twins),
         "episodes": episodes,
         "by_type": summarise(episodes, "type"),
@@ -346,6 +361,7 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
         comp = [t["compliance"] for _, t in rows if t["compliance"] is not None]
         so = [t["stand_on"] for _, t in rows if "stand_on" in t]
         alone = [s for s in so if not s.get("with_give_way_duty", False)]
+        room = [t["room_left"] for _, t in rows if "room_left" in t]
         out[key] = {
             "episodes": len(eps),
             "encounters": len(rows),
@@ -366,6 +382,18 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
             "stand_on_deviation_median_deg": _pct([s["max_deviation_deg"] for s in so], 50),
             "stand_on_only_encounters": len(alone),
             "stand_on_only_held_share": _rate([s["held"] for s in alone]),
+            **(
+                {
+                    "room_left_encounters": len(room),
+                    "room_left_reachable_share": _rate([r["reachable"] for r in room]),
+                    "room_left_best_cpa_median_m": _pct([r["best_cpa_m"] for r in room], 50),
+                    "cpa_safe_within_reach_share": _rate(
+                        [t.get("room_left", {}).get("reachable", True) for _, t in rows]
+                    ),
+                }
+                if room
+                else {}
+            ),
         }
     return out
 
@@ -441,4 +469,27 @@ def report_markdown(res: dict) -> str:
         sep,
         *rows(res["by_kind"]),
     ]
+    if res.get("room_left") and o.get("room_left_encounters"):
+        md += [
+            "",
+            "## Room left at Rule 17(a)(ii)",
+            "",
+            "Per stand-on encounter: the own ship holds its no-target twin's track with that "
+            "target alone until action is permitted, then sails the best of ten rudder-only "
+            "manoeuvres (hard or half rudder either side; hard-over turns of 45, 90, 135 deg "
+            "either side, then held): `smasv_mj.evaluation.room_left`. *Reachable*: that "
+            "best CPA >= 0.5 nm. *CPA >= 0.5 nm within reach*: every encounter except the "
+            "stand-on ones where it is not (what holding and then acting could reach).",
+            "",
+            "| kind | stand-on encounters | reachable | best CPA median, nm "
+            "| CPA >= 0.5 nm (policy) | CPA >= 0.5 nm within reach |",
+            "|---|---|---|---|---|---|",
+            *(
+                f"| {key} | {a['room_left_encounters']} | {pc(a['room_left_reachable_share'])} "
+                f"| {nm(a['room_left_best_cpa_median_m'])} | {pc(a['cpa_safe_share'])} "
+                f"| {pc(a['cpa_safe_within_reach_share'])} |"
+                for key, a in [*res["by_kind"].items(), ("all", o)]
+                if a.get("room_left_encounters")
+            ),
+        ]
     return "\n".join(md) + "\n"

@@ -122,31 +122,43 @@ class StandOnHold:
         }
 
 
+def critical_index(own, tgt, mask, params) -> tuple[int | None, int | None]:
+    """``(k_risk, k_critical)``: the first sample of the tracks ``own``, ``tgt`` ((n, 4)
+    north, east, heading, speed) where ``mask`` is true and risk of collision appears, and
+    the first one from there where the stand-on vessel may act (range <=
+    ``params.r_stand_on_act_m`` or TCPA <= ``params.t_stand_on_act_s``: Rule 17(a)(ii)).
+    ``None`` where it never happens."""
+    from smasv_mj.colregs import ShipState, collision_risk, cpa
+
+    k_risk = None
+    for k in np.flatnonzero(mask):
+        o, g = ShipState(*own[k]), ShipState(*tgt[k])
+        if k_risk is None and collision_risk(
+            o, g, safe_distance_m=params.safe_distance_m, horizon_s=params.horizon_s
+        ):
+            k_risk = int(k)
+        if k_risk is None:
+            continue
+        _, tcpa = cpa(o, g)
+        rng = math.hypot(g.north - o.north, g.east - o.east)
+        if rng <= params.r_stand_on_act_m or tcpa <= params.t_stand_on_act_s:
+            return k_risk, int(k)
+    return k_risk, None
+
+
 def stand_on_hold(
     rec, free, target: str, params=None, threshold_rad: float = MANOEUVRE_THRESHOLD_RAD
 ) -> StandOnHold:
     """The stand-on reading of ``target`` in ``rec`` against ``free`` (module docstring)."""
-    from smasv_mj.colregs import ComplianceParams, ShipState, collision_risk, cpa
+
+    from smasv_mj.colregs import ComplianceParams
 
     p = params or ComplianceParams()
     t, dev = heading_deviation(rec, free)
     n = len(t)
     mask = rec.sailing_or_last(target)[:n]
     own, tgt = rec.ships[OWN_SHIP][:n], rec.ships[target][:n]
-    k_crit = k_risk = None
-    for k in np.flatnonzero(mask):
-        o, g = ShipState(*own[k]), ShipState(*tgt[k])
-        rng = math.hypot(g.north - o.north, g.east - o.east)
-        if k_risk is None and collision_risk(
-            o, g, safe_distance_m=p.safe_distance_m, horizon_s=p.horizon_s
-        ):
-            k_risk = int(k)
-        if k_risk is None:
-            continue
-        _, tcpa = cpa(o, g)
-        if rng <= p.r_stand_on_act_m or tcpa <= p.t_stand_on_act_s:
-            k_crit = int(k)
-            break
+    k_risk, k_crit = critical_index(own, tgt, mask, p)
     end = n if k_crit is None else k_crit
     before = slice(0, end)
     max_dev = float(np.abs(dev[before]).max()) if end > 0 else 0.0
