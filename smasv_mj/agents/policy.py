@@ -53,7 +53,7 @@ class Policy:
     the mapping's own order (what ``dm_control.rl.control.flatten_observation`` does).
     """
 
-    def __init__(self, meta: dict[str, Any], gate=None):
+    def __init__(self, meta: dict[str, Any], gate=None, manoeuvre=None):
         p = meta["policy"]
         kind = p["kind"]
         if kind not in _ACTORS:
@@ -76,6 +76,26 @@ class Policy:
         # Rule 17(a)(i) in front of the actor where the file asks for it (agents.stand_on_gate);
         # ``gate``: the one load_policy already built from the same metadata.
         self.gate = gate if gate is not None else gate_for(meta)
+        from smasv_mj.agents.rule_17_manoeuvre import manoeuvre_for
+
+        # Rule 17(a)(ii)/(b): the stand-on ship's planned manoeuvre (agents.rule_17_manoeuvre);
+        # stateful, so one per ship (fresh) and reset between episodes (reset).
+        self.manoeuvre = manoeuvre if manoeuvre is not None else manoeuvre_for(meta)
+
+    def reset(self) -> None:
+        """Start of an episode: forget any Rule 17 manoeuvre under way (no-op without one)."""
+        if self.manoeuvre is not None:
+            self.manoeuvre.reset()
+
+    def fresh(self) -> Policy:
+        """This policy for another ship: the same actor, a Rule 17 layer with no state."""
+        if self.manoeuvre is None:
+            return self
+        import copy
+
+        other = copy.copy(self)
+        other.manoeuvre = self.manoeuvre.fresh()
+        return other
 
     def flatten(self, obs) -> np.ndarray:
         if isinstance(obs, Mapping):
@@ -116,10 +136,17 @@ class Policy:
             def __call__(self, obs):
                 return policy(np.asarray(obs, np.float32).ravel()[index])
 
+            def reset(self):
+                policy.reset()
+
         return _Adapted()
 
     def __call__(self, obs) -> np.ndarray:
         flat = self.flatten(obs)
+        if self.manoeuvre is not None:
+            rudder = self.manoeuvre(flat)
+            if rudder is not None:
+                return rudder
         if self.gate is not None:
             flat = self.gate(flat)
         x = torch.from_numpy(flat).reshape(1, -1)
@@ -173,14 +200,16 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
         elif not path.exists():
             raise CheckpointNotFoundError(f"{source}: no such policy file")
     meta = load_policy_file(path)
+    from smasv_mj.agents.rule_17_manoeuvre import manoeuvre_for
     from smasv_mj.agents.stand_on_gate import gate_for
 
-    try:
-        gate = gate_for(meta, str(path))  # a damaged gate entry: an error naming the file
+    try:  # a damaged gate or manoeuvre entry: an error naming the file
+        gate = gate_for(meta, str(path))
+        manoeuvre = manoeuvre_for(meta, str(path))
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     try:
-        return Policy(meta, gate=gate)
+        return Policy(meta, gate=gate, manoeuvre=manoeuvre)
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
         # load_state_dict: missing or misshapen weights for the recorded actor.
         detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__

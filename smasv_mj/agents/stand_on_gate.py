@@ -22,7 +22,10 @@ applies it on every call (:class:`smasv_mj.agents.policy.Policy`), so every eval
 and multi-ship run of that file keeps it; a training run with ``stand_on_gate = true``
 (:class:`smasv_mj.agents.runner.RunConfig`) acts through it while exploring and evaluating, so
 the critic learns from the episodes the gated policy sails, and writes it into its policy files.
-``python -m smasv_mj.agents.stand_on_gate IN OUT`` writes a gated copy of an existing policy file.
+``python -m smasv_mj.agents.stand_on_gate IN OUT`` writes a gated copy of an existing policy file;
+with ``--rule-17-manoeuvre`` the copy also carries the Rule 17(a)(ii) manoeuvre
+(:mod:`smasv_mj.agents.rule_17_manoeuvre`) that takes over where the gate opens for a ship the
+own ship stood on for.
 """
 
 from __future__ import annotations
@@ -117,9 +120,11 @@ def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
 
 @command_line
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m smasv_mj.agents.stand_on_gate IN OUT [--task T]``: a gated copy of IN."""
+    """``python -m smasv_mj.agents.stand_on_gate IN OUT [--task T] [--rule-17-manoeuvre]``: a
+    gated copy of IN (with the Rule 17(a)(ii) manoeuvre layer too)."""
     from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
     from smasv_mj.agents.envs import make_env, observation_keys
+    from smasv_mj.agents.rule_17_manoeuvre import MANOEUVRE_KEY, manoeuvre_for
 
     ap = argparse.ArgumentParser(
         prog="python -m smasv_mj.agents.stand_on_gate", description=main.__doc__
@@ -130,6 +135,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--task",
         default=None,
         help="task whose observation layout the file was trained on (default: the file's task)",
+    )
+    ap.add_argument(
+        "--rule-17-manoeuvre",
+        action="store_true",
+        help="also plan and hold the stand-on ship's own manoeuvre once Rule 17(a)(ii) is "
+        "reached (smasv_mj.agents.rule_17_manoeuvre)",
     )
     args = ap.parse_args(argv)
     try:
@@ -157,14 +168,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     out = {**meta, GATE_KEY: True, SIZES_KEY: sizes, "obs_keys": list(keys)}
+    if args.rule_17_manoeuvre:
+        out[MANOEUVRE_KEY] = True
     try:
         gate_for(out, str(args.source))
+        manoeuvre_for(out, str(args.source))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
     save_checked(out, args.out)
-    print(f"wrote {args.out}: {args.source} behind the Rule 17(a)(i) stand-on gate")
+    extra = " and the Rule 17(a)(ii) manoeuvre" if out.get(MANOEUVRE_KEY) else ""
+    print(f"wrote {args.out}: {args.source} behind the Rule 17(a)(i) stand-on gate{extra}")
     return 0
 
 

@@ -92,7 +92,9 @@ class PolicySource:
                 rules_13d_17b=self.spec.startswith("teacher-13d-17b"),
                 obstacle_m=TEACHER_OBSTACLE_M if self.spec.endswith("-obstacles") else None,
             )
-        return self._learned
+        # One per ship: a policy with state (a Rule 17 manoeuvre under way) must not share it.
+        fresh = getattr(self._learned, "fresh", None)
+        return fresh() if callable(fresh) else self._learned
 
 
 def policy_source(spec: str, seed: int = 0) -> PolicySource:

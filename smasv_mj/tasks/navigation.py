@@ -106,6 +106,7 @@ class Navigation(base.Task):
         """
         super().__init__(random=random)
         self._target_policy_source = target_policy
+        self._target_policies: dict = {}
         self.world = world
         self.config = config or TaskConfig()
         self._w = self.config.reward
@@ -148,6 +149,9 @@ class Navigation(base.Task):
         for plan in self.world.targets:
             if hasattr(plan.behaviour, "reset"):
                 plan.behaviour.reset()
+        for controller in self._target_policies.values():
+            if hasattr(controller, "reset"):
+                controller.reset()
         physics.forward()
         for name in rw.TERM_NAMES:
             self._terms[name] = 0.0
@@ -240,7 +244,8 @@ class Navigation(base.Task):
                 continue
             others = [s for n, s in states.items() if n != plan.name]
             if plan.behaviour is None:  # policy-driven: the same observation as the own ship
-                action = np.asarray(self._policy()(self.observation_for(physics, plan.name)))
+                policy = self._target_policy(plan.name)
+                action = np.asarray(policy(self.observation_for(physics, plan.name)))
                 a = float(action.reshape(-1)[0])
                 if not math.isfinite(a):
                     raise ValueError(f"target policy gave a non-finite action for {plan.name}")
@@ -369,6 +374,15 @@ class Navigation(base.Task):
             source = load_policy(source)
         self._target_policy_source = source
         return source
+
+    def _target_policy(self, name: str):
+        """The policy steering target ship ``name``: one instance per ship where the policy
+        keeps state (``fresh``: a Rule 17 manoeuvre under way belongs to one ship)."""
+        if name not in self._target_policies:
+            source = self._policy()
+            fresh = getattr(source, "fresh", None)
+            self._target_policies[name] = fresh() if callable(fresh) else source
+        return self._target_policies[name]
 
     # ------------------------------------------------------------------ reading
     def _plan(self, name):

@@ -1,0 +1,317 @@
+"""Rule 17(a)(ii) and (b) behind a policy: the stand-on ship's own manoeuvre, planned and held.
+
+Rule 17(a)(ii): the stand-on vessel "may take action to avoid collision by her manoeuvre alone,
+as soon as it becomes apparent to her that the vessel required to keep out of the way is not
+taking appropriate action"; 17(b): when so close that collision cannot be avoided by the
+give-way vessel alone, she shall take "such action as will best aid to avoid collision"; 17(c):
+in a crossing situation, not to port for a vessel on her own port side. The stand-on gate
+(:mod:`smasv_mj.agents.stand_on_gate`) holds the course until then; what the learned policy did
+from there was poor: the COLREG battery's ``--room-left`` reading
+(:mod:`smasv_mj.evaluation.room_left`) found room for a 0.5 nm pass in every stand-on encounter
+of an exploration battery (seed 3: 25 of 25, best CPA median 0.85 nm) where the shipped policy
+reached 0.5 nm in 10 of them (40 %), turning too little, straightening up early, or turning back
+across the other ship's track. This layer does instead what a mariner does: one manoeuvre,
+chosen by prediction, held until the other ship is past, then back to the route.
+
+**When it takes the rudder**: in the first state in which the COLREGs teacher (Rule 13(d) and
+17(b) readings, lidar-aware at :data:`OBSTACLE_CLEARANCE_M`) acts *as the stand-on vessel*: the
+ship it acts for is one the own ship stands on for and Rule 17(a)(ii) is reached (1 nm or 4 min:
+the point the battery's stand-on hold and the compliance score use;
+:meth:`~smasv_mj.tasks.colregs_teacher.ColregsTeacher.label`'s ``late``).
+
+**The plan** (:meth:`Rule17Manoeuvre.plan`): courses ``chi_r + side * a`` for ``a`` in 15, 20,
+..., 180 deg (``chi_r``: the bearing of the route's active waypoint; ``side``: starboard, or
+port when overtaken by a ship on the own starboard quarter, turning away from it: the teacher's
+side, Rule 17(c)); each is predicted (:func:`predicted_closest_range`) with a turning model of
+the hull (the yaw rate approaches :data:`TURN_RATE_RAD_S` with lag :data:`TURN_LAG_S`, the
+speed falls to :data:`TURN_SPEED_RATIO` of the service speed in the turn; measured on the paper
+hull at 12 kn, rudder 20 deg, and checked against the simulator by the tests) against every
+observed ship at its present velocity over :data:`HORIZON_S`; courses the lidar sees blocked
+closer than :data:`OBSTACLE_CLEARANCE_M` on the arc the bow sweeps are left out (none left: no
+plan, the policy steers: Rule 2(b)). The course with the largest predicted closest range is
+steered (the teacher's PD law), the smallest alteration among equals.
+
+**Held** (``phase == "avoid"``) until turning onto the route is predicted to pass that ship at
+:data:`CLEAR_FACTOR` times the safe distance; then ``"resume"``: steer for the route (back to
+``"avoid"``, holding the present heading, if that turn is predicted under the safe distance)
+until the ship is past (TCPA <= 0), beyond the safe distance, and the heading within
+:data:`RESUMED_DEG` of the route's bearing; then the policy steers again. The ship is followed
+from step to step by its course and speed (ships hold them; the own heading change is the
+integrated yaw rate of the ``velocity`` observation). The policy gets the rudder back at once
+when that ship is lost from sight, when another observed ship becomes one the own ship must act
+for (the teacher's reading), when the lidar sees the bow sector blocked closer than
+:data:`OBSTACLE_CLEARANCE_M`, or after :data:`MAX_MANOEUVRE_S`.
+
+It is stateful: one instance per ship and episode (:meth:`Rule17Manoeuvre.reset` at the start
+of each, :meth:`fresh` for another ship). A policy file with ``"rule_17_manoeuvre": true``
+applies it in :class:`smasv_mj.agents.policy.Policy` (``policy.reset()`` between episodes:
+``smasv_mj.evaluation.run_episode`` calls it). ``python -m smasv_mj.agents.stand_on_gate IN OUT
+--rule-17-manoeuvre`` writes a copy of a policy file with it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from smasv_mj.colregs import SAFE_DISTANCE_M
+from smasv_mj.units import deg_to_rad
+
+MANOEUVRE_KEY = "rule_17_manoeuvre"
+"""Policy-file key: true when the file's policy acts through this layer."""
+REQUIRED_KEYS = ("target", "velocity", "lidar", "traffic")
+TURN_RATE_RAD_S = deg_to_rad(1.12)
+"""Steady yaw rate of the paper hull at 12 kn with the rudder at 20 deg (the action's limit)."""
+TURN_LAG_S = 25.0
+"""Time constant of the yaw rate's approach to it, s (63 % at 25-30 s in the simulator)."""
+TURN_SPEED_RATIO = 0.78
+"""Speed in the steady turn / service speed (4.84 of 6.17 m/s in the simulator)."""
+SPEED_LAG_S = 40.0
+"""Time constant of the speed's change in the model, s."""
+PREDICT_STEP_S = 10.0
+"""The prediction's time step, s."""
+HORIZON_S = 900.0
+"""How far ahead each course is predicted, s."""
+ALTERATIONS_RAD = deg_to_rad(np.arange(15.0, 180.0 + 1e-9, 5.0))
+"""Candidate alterations from the route's bearing, rad."""
+CLEAR_FACTOR = 1.3
+"""Resume the route once it is predicted to pass at this times the safe distance (the
+teacher's ``clear_factor``)."""
+RESUMED_DEG = 15.0
+OBSTACLE_CLEARANCE_M = SAFE_DISTANCE_M
+MAX_MANOEUVRE_S = 1800.0
+CONTROL_TIMESTEP_S = 2.0
+"""The tasks' control step (``TaskConfig.control_timestep_s``): the heading integration's step."""
+_MATCH_COURSE_RAD = deg_to_rad(15.0)
+_MATCH_SPEED_MS = 1.5
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, courses) -> np.ndarray:
+    """The closest range (m) to any of the ships at own-frame positions ``px, py`` (m, x ahead,
+    y to starboard) moving at ``vx, vy`` (m/s), over :data:`HORIZON_S`, for each course of
+    ``courses`` (rad from the present heading, + to starboard) that the own ship (speed
+    ``speed_ms``, yaw rate ``yaw_rate`` rad/s now) turns onto and holds (module docstring's
+    turning model; ``service_ms``: the speed it holds out of a turn)."""
+    courses = np.asarray(courses, dtype=np.float64)
+    px, py = np.asarray(px, np.float64), np.asarray(py, np.float64)
+    vx, vy = np.asarray(vx, np.float64), np.asarray(vy, np.float64)
+    n, dt = courses.shape[0], PREDICT_STEP_S
+    steps = int(round(HORIZON_S / dt))
+    xs, ys = np.zeros((steps + 1, n)), np.zeros((steps + 1, n))
+    band = deg_to_rad(8.0)  # the heading error inside which the turn eases off
+    gain, r_max = TURN_RATE_RAD_S / band, TURN_RATE_RAD_S
+    slow = (1.0 - TURN_SPEED_RATIO) / TURN_RATE_RAD_S
+    a_r, a_u = dt / TURN_LAG_S, dt / SPEED_LAG_S
+    for i, course in enumerate(courses.tolist()):  # plain floats: ~50x numpy on 1-element arrays
+        x = y = psi = 0.0
+        r, u = float(yaw_rate), float(speed_ms)
+        col_x, col_y = [0.0], [0.0]
+        for _ in range(steps):
+            r_cmd = min(r_max, max(-r_max, (course - psi) * gain))
+            r += (r_cmd - r) * a_r
+            psi += r * dt
+            u += (service_ms * (1.0 - slow * abs(r)) - u) * a_u
+            x += u * math.cos(psi) * dt
+            y += u * math.sin(psi) * dt
+            col_x.append(x)
+            col_y.append(y)
+        xs[:, i], ys[:, i] = col_x, col_y
+    if px.size == 0:
+        return np.full(n, np.inf)
+    t = np.arange(steps + 1)[:, None, None] * dt  # (steps + 1, 1, ships)
+    dx = px[None, None, :] + vx[None, None, :] * t - xs[:, :, None]
+    dy = py[None, None, :] + vy[None, None, :] * t - ys[:, :, None]
+    return np.hypot(dx, dy).min(axis=(0, 2))
+
+
+class Rule17Manoeuvre:
+    """``layer(obs) -> action or None`` for one flat observation of one ship (module
+    docstring): the rudder (shape (1,), in [-1, 1]) while a Rule 17(a)(ii) manoeuvre is under
+    way, else None (the policy steers).
+
+    Raises:
+        ValueError: ``keys`` lacks one of :data:`REQUIRED_KEYS`, or ``sizes`` does not match.
+    """
+
+    def __init__(
+        self, keys: Sequence[str], sizes: Sequence[int], *, dt_s: float = CONTROL_TIMESTEP_S
+    ):
+        from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+
+        keys, sizes = [str(k) for k in keys], [int(n) for n in sizes]
+        if len(keys) != len(sizes):
+            raise ValueError(f"{len(keys)} observation keys but {len(sizes)} sizes")
+        missing = [k for k in REQUIRED_KEYS if k not in keys]
+        if missing:
+            raise ValueError(
+                f"the Rule 17 manoeuvre needs the observation entries {list(REQUIRED_KEYS)}; "
+                f"missing {missing} (keys {keys})"
+            )
+        self.keys, self.sizes, self.dt_s = keys, sizes, float(dt_s)
+        self.teacher = ColregsTeacher(
+            keys, sizes, rules_13d_17b=True, obstacle_clearance_m=OBSTACLE_CLEARANCE_M
+        )
+        self.obs_dim = int(sum(sizes))
+        self.plans = 0  # manoeuvres begun since construction (for tests and reports)
+        self.reset()
+
+    def fresh(self) -> Rule17Manoeuvre:
+        """A new layer for another ship (same observation layout, no state)."""
+        return Rule17Manoeuvre(self.keys, self.sizes, dt_s=self.dt_s)
+
+    def reset(self) -> None:
+        """Forget any manoeuvre under way (call at every episode's start)."""
+        self.phase: str | None = None
+        self.course = 0.0  # the held course, rad from the present heading
+        self.turned = 0.0  # own heading change since the plan, rad
+        self.elapsed_s = 0.0
+        self._r_prev = 0.0
+        self._ship: tuple[float, float] | None = None  # its course (plan frame) and speed
+
+    # ------------------------------------------------------------------ reading
+    def _geometry(self, x: np.ndarray):
+        t = self.teacher
+        g = t._still_overtaken(t._geometry(x[None]))
+        return g, t._duties(g)
+
+    def _yaw_rate(self, g) -> float:
+        return float(g["vel"][0, 2]) * self.teacher.speed_ms / self.teacher.length_m
+
+    def _ships(self, g, rows=None):
+        """Own-frame positions (m) and velocities (m/s) of the observed ships (``rows``)."""
+        sel = g["present"][0] if rows is None else rows
+        s = self.teacher.speed_ms
+        return (g["px"][0][sel], g["py"][0][sel], g["vtx"][0][sel] * s, g["vty"][0][sel] * s)
+
+    def _predict(self, g, courses, rows=None) -> np.ndarray:
+        t = self.teacher
+        speed = float(g["s_own"][0, 0]) * t.speed_ms
+        return predicted_closest_range(
+            *self._ships(g, rows), speed, t.speed_ms, self._yaw_rate(g), courses
+        )
+
+    def _ship_course_speed(self, g):
+        """Each observed ship's course (rad, in the plan's frame) and speed (m/s)."""
+        tr = g["tr"][0]
+        dpsi = np.arctan2(tr[:, 4], tr[:, 5])
+        speed = np.hypot(g["vtx"][0], g["vty"][0]) * self.teacher.speed_ms
+        return self.turned + dpsi, speed
+
+    def _find(self, g) -> int | None:
+        """The slot of the ship the manoeuvre is for, by its course and speed (None: lost)."""
+        present = g["present"][0]
+        if self._ship is None or not present.any():
+            return None
+        course, speed = self._ship_course_speed(g)
+        dc = np.abs(_wrap(course - self._ship[0]))
+        ds = np.abs(speed - self._ship[1])
+        ok = present & (dc < _MATCH_COURSE_RAD) & (ds < _MATCH_SPEED_MS)
+        if not ok.any():
+            return None
+        return int(np.argmin(np.where(ok, dc / _MATCH_COURSE_RAD + ds / _MATCH_SPEED_MS, np.inf)))
+
+    def _bow_blocked(self, x: np.ndarray, g) -> bool:
+        return bool(self.teacher._blocked(x[None], g, np.zeros((1, 1)))[0, 0])
+
+    def _steer(self, course_rad: float, g) -> np.ndarray:
+        t = self.teacher
+        delta = t.kp * float(_wrap(course_rad)) - t.kd * self._yaw_rate(g)
+        return np.array([np.clip(delta / t.max_rudder_rad, -1.0, 1.0)], dtype=np.float32)
+
+    # ------------------------------------------------------------------ acting
+    def plan(self, x: np.ndarray, g, threat) -> bool:
+        """Begin a manoeuvre for the nearest ship the teacher acts for (module docstring);
+        False where every candidate course is blocked."""
+        k = int(np.argmin(np.where(threat[0], g["d"][0], np.inf)))
+        port = bool(g["overtaken"][0, k] and g["beta_r"][0, k] < math.pi)
+        side = -1.0 if port else 1.0
+        chi_r = float(g["chi_r"][0, 0])
+        courses = chi_r + side * ALTERATIONS_RAD
+        closest = self._predict(g, courses)
+        blocked = self.teacher._blocked(x[None], g, courses[None, :])[0]
+        if blocked.all():
+            return False
+        i = int(np.argmax(np.where(blocked, -np.inf, closest)))
+        self.reset()
+        self.phase, self.course = "avoid", float(courses[i])
+        self._r_prev = self._yaw_rate(g)
+        course, speed = self._ship_course_speed(g)
+        self._ship = (float(course[k]), float(speed[k]))
+        self.plans += 1
+        return True
+
+    def __call__(self, obs) -> np.ndarray | None:
+        x = np.asarray(obs, dtype=np.float64)
+        if x.ndim != 1 or x.shape[0] != self.obs_dim:
+            raise ValueError(
+                f"the Rule 17 manoeuvre reads one observation of {self.obs_dim} numbers at a "
+                f"time (it is stateful), got shape {x.shape}"
+            )
+        g, (_, _, threat, _) = self._geometry(x)
+        if self.phase is None:
+            _, _, _, late = self.teacher.label(x[None])
+            if not late[0] or not self.plan(x, g, threat):
+                return None
+            return self._steer(self.course, g)
+        r = self._yaw_rate(g)
+        step = 0.5 * (r + self._r_prev) * self.dt_s
+        self._r_prev = r
+        self.turned += step
+        self.course -= step
+        self.elapsed_s += self.dt_s
+        j = self._find(g)
+        others = threat[0].copy()
+        if j is not None:
+            others[j] = False
+        if j is None or others.any() or self.elapsed_s > MAX_MANOEUVRE_S or self._bow_blocked(x, g):
+            self.reset()
+            return None
+        chi_r = float(g["chi_r"][0, 0])
+        only = np.zeros_like(g["present"][0])
+        only[j] = True
+        s1 = self.teacher.s1
+        if self.phase == "avoid":
+            if self._predict(g, np.array([chi_r]), only)[0] < CLEAR_FACTOR * s1:
+                return self._steer(self.course, g)
+            self.phase = "resume"
+        opening = g["tr"][0, j, 9] <= 0.0 and g["d"][0, j] > s1
+        if opening and abs(chi_r) < deg_to_rad(RESUMED_DEG):
+            self.reset()
+            return None
+        if self._predict(g, np.array([chi_r]), only)[0] < s1:
+            self.phase, self.course = "avoid", 0.0  # hold the present heading
+            return self._steer(self.course, g)
+        return self._steer(chi_r, g)
+
+
+def manoeuvre_for(meta: dict, where: str = "policy file") -> Rule17Manoeuvre | None:
+    """The layer a policy file's metadata asks for (None when ``rule_17_manoeuvre`` is absent
+    or false).
+
+    Raises:
+        ValueError: the entry is not a bool, ``obs_keys`` / ``obs_sizes`` are missing or do not
+            fit ``obs_dim``, or lack an entry the layer reads; the message names ``where``.
+    """
+    on = meta.get(MANOEUVRE_KEY, False)
+    if not isinstance(on, bool):
+        raise ValueError(f"{where}: {MANOEUVRE_KEY} must be true or false, got {on!r}")
+    if not on:
+        return None
+    keys, sizes = meta.get("obs_keys"), meta.get("obs_sizes")
+    if not keys or not sizes:
+        raise ValueError(f"{where}: {MANOEUVRE_KEY} is true but obs_keys / obs_sizes are missing")
+    if sum(int(n) for n in sizes) != int(meta["obs_dim"]):
+        raise ValueError(
+            f"{where}: obs_sizes {list(sizes)} add up to {sum(int(n) for n in sizes)}, "
+            f"not obs_dim {meta['obs_dim']}"
+        )
+    try:
+        return Rule17Manoeuvre(keys, sizes)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
