@@ -102,8 +102,12 @@ def test_the_layer_is_silent_until_rule_17_a_ii_and_then_turns_away_and_holds(la
     # Held: the next call steers on towards the same course (no new plan).
     again = layer(observation([NEAR_PORT]))
     assert again is not None and layer.plans == 1
-    # Another ship the own ship must act for appears: the policy gets the rudder back.
-    assert layer(observation([NEAR_PORT, STBD])) is None and layer.phase is None
+    # Another ship the own ship must act for appears: the manoeuvre goes on while its course
+    # is predicted to pass every ship clear (a ship crossing from starboard 3 nm off); one it
+    # would not (a ship meeting head-on 0.8 nm ahead) hands the rudder back.
+    assert layer(observation([NEAR_PORT, STBD])) is not None and layer.phase == "avoid"
+    assert layer(observation([NEAR_PORT, at(0.8, 0.0, 180.0, 12.0)])) is None
+    assert layer.phase is None
     # The ship the manoeuvre is for is lost from sight: likewise.
     layer(observation([NEAR_PORT]))
     assert layer.phase == "avoid"

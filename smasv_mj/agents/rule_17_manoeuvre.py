@@ -29,7 +29,9 @@ hull at 12 kn, rudder 20 deg, and checked against the simulator by the tests) ag
 observed ship at its present velocity over :data:`HORIZON_S`; courses the lidar sees blocked
 closer than :data:`OBSTACLE_CLEARANCE_M` on the arc the bow sweeps are left out (none left: no
 plan, the policy steers: Rule 2(b)). The course with the largest predicted closest range is
-steered (the teacher's PD law), the smallest alteration among equals.
+steered (the teacher's PD law), the smallest alteration among equals; where another observed
+ship is one the own ship must act for too (conflicting duties), only if that range is at least
+the safe distance (else no plan: the policy steers).
 
 **Held** (``phase == "avoid"``) until turning onto the route is predicted to pass that ship at
 :data:`CLEAR_FACTOR` times the safe distance; then ``"resume"``: steer for the route (back to
@@ -38,8 +40,10 @@ until the ship is past (TCPA <= 0), beyond the safe distance, and the heading wi
 :data:`RESUMED_DEG` of the route's bearing; then the policy steers again. The ship is followed
 from step to step by its course and speed (ships hold them; the own heading change is the
 integrated yaw rate of the ``velocity`` observation). The policy gets the rudder back at once
-when that ship is lost from sight, when another observed ship becomes one the own ship must act
-for (the teacher's reading), when the lidar sees the bow sector blocked closer than
+when that ship is lost from sight, when another observed ship is one the own ship must act for
+(the teacher's reading) and the held course is predicted to pass some ship under the safe
+distance (handing back at the first such ship made the layer and the policy take turns, step by
+step, on an exploration battery), when the lidar sees the bow sector blocked closer than
 :data:`OBSTACLE_CLEARANCE_M`, or after :data:`MAX_MANOEUVRE_S`.
 
 It is stateful: one instance per ship and episode (:meth:`Rule17Manoeuvre.reset` at the start
@@ -238,6 +242,10 @@ class Rule17Manoeuvre:
         if blocked.all():
             return False
         i = int(np.argmax(np.where(blocked, -np.inf, closest)))
+        others = threat[0].copy()
+        others[k] = False
+        if others.any() and closest[i] < self.teacher.s1:
+            return False  # conflicting duties no course of this side clears: the policy's call
         self.reset()
         self.phase, self.course = "avoid", float(courses[i])
         self._r_prev = self._yaw_rate(g)
@@ -269,7 +277,12 @@ class Rule17Manoeuvre:
         others = threat[0].copy()
         if j is not None:
             others[j] = False
-        if j is None or others.any() or self.elapsed_s > MAX_MANOEUVRE_S or self._bow_blocked(x, g):
+        if (
+            j is None
+            or self.elapsed_s > MAX_MANOEUVRE_S
+            or self._bow_blocked(x, g)
+            or (others.any() and self._predict(g, np.array([self.course]))[0] < self.teacher.s1)
+        ):
             self.reset()
             return None
         chi_r = float(g["chi_r"][0, 0])
