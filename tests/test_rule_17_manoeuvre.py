@@ -73,23 +73,34 @@ def test_the_turning_model_is_the_simulated_hulls(tmp_path):
 
 
 def test_prediction_without_a_turn_is_the_cpa_of_constant_velocities():
+    # Beyond the simulated turn, exactly: a ship 10 nm off on a slowly converging course.
+    far = at(10.0, 30.0, 190.0, 4.0)
+    vx, vy = far.velocity()
+    dcpa, tcpa = cpa(ShipState(0.0, 0.0, 0.0, U), far)
+    assert tcpa > 600.0
+    got = predicted_closest_range([far.north], [far.east], [vx], [vy], U, U, 0.0, [0.0])
+    assert got[0] == pytest.approx(dcpa, abs=1e-6)
     me = ShipState(0.0, 0.0, 0.0, U)
     for other in (NEAR_PORT, FAR_PORT, STBD, at(2.0, 10.0, 190.0, 15.0)):
         dcpa, tcpa = cpa(me, other)
         # Own frame: x ahead (north), y to starboard (east); the ship's velocity in m/s.
         vx, vy = other.velocity()
         got = predicted_closest_range([other.north], [other.east], [vx], [vy], U, U, 0.0, [0.0])
-        assert 0.0 < tcpa < 900.0
-        # 10 s steps: the closest sample is within half a step of closing speed of the CPA.
+        assert tcpa > 0.0
+        # Exact past the simulated turn; inside it, 10 s steps: within half a step of closing.
         rel = math.hypot(vx - U, vy)
-        assert dcpa <= got[0] <= math.hypot(dcpa, 5.0 * rel) + 1e-6
+        assert dcpa - 1e-6 <= got[0] <= math.hypot(dcpa, 5.0 * rel) + 1e-6
     # A ship crossing from port on a collision course, within 1 nm: holding on meets it;
-    # turning away to starboard, 90 deg, passes it clear.
+    # turning away to starboard passes it closer the less it turns: 45 deg not clear, 120 deg
+    # clear (and a course beside it at equal speed, 90 deg, keeps whatever range it reached).
     vx, vy = NEAR_PORT.velocity()
-    straight, away = predicted_closest_range(
-        [NEAR_PORT.north], [NEAR_PORT.east], [vx], [vy], U, U, 0.0, [0.0, math.pi / 2]
-    )
-    assert straight < 0.1 * SAFE_DISTANCE_M < SAFE_DISTANCE_M < away
+    straight, a45, a90, a120 = predicted_closest_range(
+        [NEAR_PORT.north], [NEAR_PORT.east], [vx], [vy], U, U, 0.0,
+        np.radians([0.0, 45.0, 90.0, 120.0]),
+    )  # fmt: skip
+    assert straight < 0.1 * SAFE_DISTANCE_M
+    assert straight < a45 < SAFE_DISTANCE_M and a45 < a90 < a120
+    assert a120 > SAFE_DISTANCE_M
 
 
 def test_the_layer_is_silent_until_rule_17_a_ii_and_then_turns_away_and_holds(layer):

@@ -26,7 +26,9 @@ side, Rule 17(c)); each is predicted (:func:`predicted_closest_range`) with a tu
 the hull (the yaw rate approaches :data:`TURN_RATE_RAD_S` with lag :data:`TURN_LAG_S`, the
 speed falls to :data:`TURN_SPEED_RATIO` of the service speed in the turn; measured on the paper
 hull at 12 kn, rudder 20 deg, and checked against the simulator by the tests) against every
-observed ship at its present velocity over :data:`HORIZON_S`; courses the lidar sees blocked
+observed ship at its present velocity: the turn simulated for :data:`HORIZON_S`, then both
+holding course and speed, so the closest range ever on that course (a course that runs beside a
+ship and closes on it slowly is not clear); courses the lidar sees blocked
 closer than :data:`OBSTACLE_CLEARANCE_M` on the arc the bow sweeps are left out (none left: no
 plan, the policy steers: Rule 2(b)). The course with the largest predicted closest range is
 steered (the teacher's PD law), the smallest alteration among equals; where another observed
@@ -76,8 +78,9 @@ SPEED_LAG_S = 40.0
 """Time constant of the speed's change in the model, s."""
 PREDICT_STEP_S = 10.0
 """The prediction's time step, s."""
-HORIZON_S = 900.0
-"""How far ahead each course is predicted, s."""
+HORIZON_S = 300.0
+"""How long each turn is simulated, s (a 180 deg turn takes about 190 s); after it the own ship
+holds the course at its service speed and the closest approach is computed exactly."""
 ALTERATIONS_RAD = deg_to_rad(np.arange(15.0, 180.0 + 1e-9, 5.0))
 """Candidate alterations from the route's bearing, rad."""
 CLEAR_FACTOR = 1.3
@@ -98,7 +101,8 @@ def _wrap(a):
 
 def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, courses) -> np.ndarray:
     """The closest range (m) to any of the ships at own-frame positions ``px, py`` (m, x ahead,
-    y to starboard) moving at ``vx, vy`` (m/s), over :data:`HORIZON_S`, for each course of
+    y to starboard) moving at ``vx, vy`` (m/s), ever (the turn simulated for :data:`HORIZON_S`,
+    then constant velocities), for each course of
     ``courses`` (rad from the present heading, + to starboard) that the own ship (speed
     ``speed_ms``, yaw rate ``yaw_rate`` rad/s now) turns onto and holds (module docstring's
     turning model; ``service_ms``: the speed it holds out of a turn)."""
@@ -108,6 +112,7 @@ def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, cour
     n, dt = courses.shape[0], PREDICT_STEP_S
     steps = int(round(HORIZON_S / dt))
     xs, ys = np.zeros((steps + 1, n)), np.zeros((steps + 1, n))
+    psi_end = np.zeros(n)
     band = deg_to_rad(8.0)  # the heading error inside which the turn eases off
     gain, r_max = TURN_RATE_RAD_S / band, TURN_RATE_RAD_S
     slow = (1.0 - TURN_SPEED_RATIO) / TURN_RATE_RAD_S
@@ -126,12 +131,22 @@ def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, cour
             col_x.append(x)
             col_y.append(y)
         xs[:, i], ys[:, i] = col_x, col_y
+        psi_end[i] = psi
     if px.size == 0:
         return np.full(n, np.inf)
     t = np.arange(steps + 1)[:, None, None] * dt  # (steps + 1, 1, ships)
     dx = px[None, None, :] + vx[None, None, :] * t - xs[:, :, None]
     dy = py[None, None, :] + vy[None, None, :] * t - ys[:, :, None]
-    return np.hypot(dx, dy).min(axis=(0, 2))
+    closest = np.hypot(dx, dy).min(axis=0)  # (courses, ships) during the turn
+    # Then both hold course and speed: the closest approach of the straight legs, exactly.
+    ex, ey = dx[-1], dy[-1]  # relative position at the turn's end, (courses, ships)
+    wx = vx[None, :] - service_ms * np.cos(psi_end)[:, None]
+    wy = vy[None, :] - service_ms * np.sin(psi_end)[:, None]
+    w2 = wx * wx + wy * wy
+    tc = np.where(w2 > 1e-12, -(ex * wx + ey * wy) / np.where(w2 > 1e-12, w2, 1.0), 0.0)
+    tc = np.maximum(tc, 0.0)
+    after = np.hypot(ex + wx * tc, ey + wy * tc)
+    return np.minimum(closest, after).min(axis=1)
 
 
 class Rule17Manoeuvre:
@@ -241,7 +256,10 @@ class Rule17Manoeuvre:
         blocked = self.teacher._blocked(x[None], g, courses[None, :])[0]
         if blocked.all():
             return False
-        i = int(np.argmax(np.where(blocked, -np.inf, closest)))
+        score = np.where(blocked, -np.inf, closest)
+        enough = score >= CLEAR_FACTOR * self.teacher.s1
+        # The smallest alteration predicted to pass at CLEAR_FACTOR * S1, else the best there is.
+        i = int(np.argmax(enough)) if enough.any() else int(np.argmax(score))
         others = threat[0].copy()
         others[k] = False
         if others.any() and closest[i] < self.teacher.s1:
@@ -289,11 +307,17 @@ class Rule17Manoeuvre:
         only = np.zeros_like(g["present"][0])
         only[j] = True
         s1 = self.teacher.s1
+        d_j = float(g["d"][0, j])
+        opening = g["tr"][0, j, 9] <= 0.0 and d_j > s1
         if self.phase == "avoid":
-            if self._predict(g, np.array([chi_r]), only)[0] < CLEAR_FACTOR * s1:
+            # Back to the route only once the ship is past (opening) and the turn back is
+            # predicted never to close on it again (Rule 17(c): no turn to port for a ship on
+            # the own port side while the ships still close; the compliance score reads a port
+            # excursion before the closest approach the same way).
+            back = self._predict(g, np.array([chi_r]), only)[0]
+            if not opening or back < max(CLEAR_FACTOR * s1, min(d_j, 2.0 * s1)):
                 return self._steer(self.course, g)
             self.phase = "resume"
-        opening = g["tr"][0, j, 9] <= 0.0 and g["d"][0, j] > s1
         if opening and abs(chi_r) < deg_to_rad(RESUMED_DEG):
             self.reset()
             return None
