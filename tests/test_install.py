@@ -66,7 +66,11 @@ from smasv_mj.agents import load_policy
 pol = load_policy("pretrained")  # the shipped file, from the installed package, gate and all
 env = load("env_train_traffic", seed=0)
 a = pol(env.reset().observation)
-out["pretrained"] = {"gated": pol.gate is not None, "action": [float(x) for x in a]}
+out["pretrained"] = {
+    "gated": pol.gate is not None,
+    "rule_17": pol.manoeuvre is not None,
+    "action": [float(x) for x in a],
+}
 print(json.dumps(out))
 """
 
@@ -143,7 +147,7 @@ def test_the_wheel_works_from_another_folder(tmp_path):
     assert all(n > 0 for _, n in out["tasks"])
     assert out["gym_obs"] > 0
     assert out["entry_points"] == ["smasv_mj.envs:register_envs"]
-    assert out["pretrained"]["gated"]
+    assert out["pretrained"]["gated"] and out["pretrained"]["rule_17"]
     assert len(out["pretrained"]["action"]) == 1 and -1.0 <= out["pretrained"]["action"][0] <= 1.0
 
     run_dir = work / "runs" / "smoke"

@@ -152,6 +152,13 @@ def test_the_layer_reads_one_observation_at_a_time(layer):
         Rule17Manoeuvre(("target", "velocity"), (3, 3))
 
 
+def _gated_only(tmp_path):
+    """The shipped policy with its gate and without its Rule 17 layer (it ships with both)."""
+    out = tmp_path / "gated_only.pt"
+    save_checked({**load_policy_file(PRETRAINED_PATH), MANOEUVRE_KEY: False}, out)
+    return out
+
+
 def _layered_file(tmp_path):
     out = tmp_path / "layered.pt"
     assert main([str(PRETRAINED_PATH), str(out), "--rule-17-manoeuvre"]) == 0
@@ -174,7 +181,7 @@ def test_the_command_writes_the_layer_and_load_policy_applies_it_per_ship(tmp_pa
     policy.reset()
     assert policy.manoeuvre.phase is None
     # Without the layer the policy is stateless and fresh() is itself.
-    plain = load_policy(PRETRAINED_PATH)
+    plain = load_policy(_gated_only(tmp_path))
     assert plain.manoeuvre is None and plain.fresh() is plain
 
 
@@ -215,7 +222,7 @@ def test_battery_encounters_the_gated_policy_passes_too_close_are_passed_clear(t
     exactly as long and passes both at 0.5 nm or more."""
     types = ("crossing_stand_on", "overtaken")
     layered = PolicySource("layered", "layered", load_policy(_layered_file(tmp_path)))
-    gated = PolicySource("gated", "gated", load_policy(PRETRAINED_PATH))
+    gated = PolicySource("gated", "gated", load_policy(_gated_only(tmp_path)))
     got = {}
     for src in (gated, layered):
         res = run_battery(src, 1, 3, log=lambda *a: None, types=types)

@@ -76,8 +76,9 @@ def test_gate_refuses_an_observation_it_cannot_read():
 
 @pytest.fixture(scope="module")
 def pretrained_meta():
-    """The shipped policy's actor without its gate (the shipped file carries one)."""
-    return {**load_policy_file(PRETRAINED_PATH), "stand_on_gate": False}
+    """The shipped policy's actor without its gate and its Rule 17 layer (the shipped file
+    carries both)."""
+    return {**load_policy_file(PRETRAINED_PATH), "stand_on_gate": False, "rule_17_manoeuvre": False}
 
 
 def gated(meta):
@@ -211,7 +212,7 @@ def test_gated_policy_holds_on_battery_encounters_it_stands_on_for():
     from smasv_mj.evaluation.battery import run_battery
     from smasv_mj.evaluation.policies import PolicySource
 
-    policy = Policy(gated(load_policy_file(PRETRAINED_PATH)))
+    policy = Policy(gated({**load_policy_file(PRETRAINED_PATH), "rule_17_manoeuvre": False}))
     assert load_policy("pretrained").gate is not None  # the shipped file is gated itself
     source = PolicySource("gated", "pretrained + stand-on gate", policy)
     res = run_battery(source, 2, 1, log=lambda *a: None, types=("crossing_stand_on", "overtaken"))

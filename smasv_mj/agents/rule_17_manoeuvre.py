@@ -30,15 +30,20 @@ observed ship at its present velocity: the turn simulated for :data:`HORIZON_S`,
 holding course and speed, so the closest range ever on that course (a course that runs beside a
 ship and closes on it slowly is not clear); courses the lidar sees blocked
 closer than :data:`OBSTACLE_CLEARANCE_M` on the arc the bow sweeps are left out (none left: no
-plan, the policy steers: Rule 2(b)). The course with the largest predicted closest range is
-steered (the teacher's PD law), the smallest alteration among equals; where another observed
+plan, the policy steers: Rule 2(b)). Steered (the teacher's PD law): the smallest alteration
+predicted to pass every ship at :data:`CLEAR_FACTOR` times the safe distance with the closest
+approach within :data:`PASS_WITHIN_S` (else, of those that clear, the one passing soonest: a
+course beside the other ship is no way out; else the one passing farthest); where another observed
 ship is one the own ship must act for too (conflicting duties), only if that range is at least
 the safe distance (else no plan: the policy steers).
 
-**Held** (``phase == "avoid"``) until turning onto the route is predicted to pass that ship at
-:data:`CLEAR_FACTOR` times the safe distance; then ``"resume"``: steer for the route (back to
-``"avoid"``, holding the present heading, if that turn is predicted under the safe distance)
-until the ship is past (TCPA <= 0), beyond the safe distance, and the heading within
+**Held** (``phase == "avoid"``; chosen again the same way, from the present state, whenever the
+held course is predicted to pass some ship under the safe distance) until the ship is past
+(opening) and turning onto the route is predicted never to close on it again (at least
+:data:`CLEAR_FACTOR` times the safe distance, and its present range up to 1 nm: Rule 17(c), no
+turn to port for a ship on the own port side while the two still close); then ``"resume"``:
+steer for the route (back to ``"avoid"``, holding the present heading, if that turn is predicted
+under the safe distance) until the ship is beyond the safe distance and the heading within
 :data:`RESUMED_DEG` of the route's bearing; then the policy steers again. The ship is followed
 from step to step by its course and speed (ships hold them; the own heading change is the
 integrated yaw rate of the ``velocity`` observation). The policy gets the rudder back at once
@@ -83,6 +88,9 @@ HORIZON_S = 300.0
 holds the course at its service speed and the closest approach is computed exactly."""
 ALTERATIONS_RAD = deg_to_rad(np.arange(15.0, 180.0 + 1e-9, 5.0))
 """Candidate alterations from the route's bearing, rad."""
+PASS_WITHIN_S = 900.0
+"""Of the courses that clear, prefer those whose closest approach comes within this, s: a
+course beside the other ship that clears it for half an hour is no way out."""
 CLEAR_FACTOR = 1.3
 """Resume the route once it is predicted to pass at this times the safe distance (the
 teacher's ``clear_factor``)."""
@@ -99,13 +107,16 @@ def _wrap(a):
     return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, courses) -> np.ndarray:
+def predicted_closest_range(
+    px, py, vx, vy, speed_ms, service_ms, yaw_rate, courses, *, with_time: bool = False
+):
     """The closest range (m) to any of the ships at own-frame positions ``px, py`` (m, x ahead,
     y to starboard) moving at ``vx, vy`` (m/s), ever (the turn simulated for :data:`HORIZON_S`,
     then constant velocities), for each course of
     ``courses`` (rad from the present heading, + to starboard) that the own ship (speed
     ``speed_ms``, yaw rate ``yaw_rate`` rad/s now) turns onto and holds (module docstring's
-    turning model; ``service_ms``: the speed it holds out of a turn)."""
+    turning model; ``service_ms``: the speed it holds out of a turn). ``with_time``: also when
+    that closest approach comes, s from now."""
     courses = np.asarray(courses, dtype=np.float64)
     px, py = np.asarray(px, np.float64), np.asarray(py, np.float64)
     vx, vy = np.asarray(vx, np.float64), np.asarray(vy, np.float64)
@@ -133,7 +144,7 @@ def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, cour
         xs[:, i], ys[:, i] = col_x, col_y
         psi_end[i] = psi
     if px.size == 0:
-        return np.full(n, np.inf)
+        return (np.full(n, np.inf), np.full(n, np.inf)) if with_time else np.full(n, np.inf)
     t = np.arange(steps + 1)[:, None, None] * dt  # (steps + 1, 1, ships)
     dx = px[None, None, :] + vx[None, None, :] * t - xs[:, :, None]
     dy = py[None, None, :] + vy[None, None, :] * t - ys[:, :, None]
@@ -146,7 +157,15 @@ def predicted_closest_range(px, py, vx, vy, speed_ms, service_ms, yaw_rate, cour
     tc = np.where(w2 > 1e-12, -(ex * wx + ey * wy) / np.where(w2 > 1e-12, w2, 1.0), 0.0)
     tc = np.maximum(tc, 0.0)
     after = np.hypot(ex + wx * tc, ey + wy * tc)
-    return np.minimum(closest, after).min(axis=1)
+    both = np.minimum(closest, after)  # (courses, ships)
+    if not with_time:
+        return both.min(axis=1)
+    # When the closest approach to the nearest-passing ship comes, s from now.
+    t_turn = np.arange(steps + 1)[np.hypot(dx, dy).argmin(axis=0)] * dt
+    when = np.where(after < closest, steps * dt + tc, t_turn)
+    k = both.argmin(axis=1)
+    rows = np.arange(n)
+    return both[rows, k], when[rows, k]
 
 
 class Rule17Manoeuvre:
@@ -188,6 +207,7 @@ class Rule17Manoeuvre:
         """Forget any manoeuvre under way (call at every episode's start)."""
         self.phase: str | None = None
         self.course = 0.0  # the held course, rad from the present heading
+        self.side = 1.0  # the side it turned to (+1 starboard)
         self.turned = 0.0  # own heading change since the plan, rad
         self.elapsed_s = 0.0
         self._r_prev = 0.0
@@ -208,12 +228,13 @@ class Rule17Manoeuvre:
         s = self.teacher.speed_ms
         return (g["px"][0][sel], g["py"][0][sel], g["vtx"][0][sel] * s, g["vty"][0][sel] * s)
 
-    def _predict(self, g, courses, rows=None) -> np.ndarray:
+    def _predict(self, g, courses, rows=None, with_time: bool = False):
         t = self.teacher
         speed = float(g["s_own"][0, 0]) * t.speed_ms
         return predicted_closest_range(
-            *self._ships(g, rows), speed, t.speed_ms, self._yaw_rate(g), courses
-        )
+            *self._ships(g, rows), speed, t.speed_ms, self._yaw_rate(g), courses,
+            with_time=with_time,
+        )  # fmt: skip
 
     def _ship_course_speed(self, g):
         """Each observed ship's course (rad, in the plan's frame) and speed (m/s)."""
@@ -244,28 +265,44 @@ class Rule17Manoeuvre:
         return np.array([np.clip(delta / t.max_rudder_rad, -1.0, 1.0)], dtype=np.float32)
 
     # ------------------------------------------------------------------ acting
+    def _choose(self, x: np.ndarray, g, side: float) -> tuple[float, float] | None:
+        """(course from the present heading, its predicted closest range): the smallest
+        alteration to ``side`` of the route predicted to pass every observed ship at
+        CLEAR_FACTOR * S1, else the one passing farthest; None where the lidar sees every one
+        blocked."""
+        chi_r = float(g["chi_r"][0, 0])
+        courses = chi_r + side * ALTERATIONS_RAD
+        closest, when = self._predict(g, courses, with_time=True)
+        blocked = self.teacher._blocked(x[None], g, courses[None, :])[0]
+        if blocked.all():
+            return None
+        score = np.where(blocked, -np.inf, closest)
+        enough = score >= CLEAR_FACTOR * self.teacher.s1
+        soon = enough & (when <= PASS_WITHIN_S)
+        if soon.any():  # the smallest alteration that clears and lets the ship pass soon
+            i = int(np.argmax(soon))
+        elif enough.any():  # clears, but beside the ship for long: the one passing soonest
+            i = int(np.argmin(np.where(enough, when, np.inf)))
+        else:
+            i = int(np.argmax(score))
+        return float(courses[i]), float(score[i])
+
     def plan(self, x: np.ndarray, g, threat) -> bool:
         """Begin a manoeuvre for the nearest ship the teacher acts for (module docstring);
         False where every candidate course is blocked."""
         k = int(np.argmin(np.where(threat[0], g["d"][0], np.inf)))
         port = bool(g["overtaken"][0, k] and g["beta_r"][0, k] < math.pi)
         side = -1.0 if port else 1.0
-        chi_r = float(g["chi_r"][0, 0])
-        courses = chi_r + side * ALTERATIONS_RAD
-        closest = self._predict(g, courses)
-        blocked = self.teacher._blocked(x[None], g, courses[None, :])[0]
-        if blocked.all():
+        best = self._choose(x, g, side)
+        if best is None:
             return False
-        score = np.where(blocked, -np.inf, closest)
-        enough = score >= CLEAR_FACTOR * self.teacher.s1
-        # The smallest alteration predicted to pass at CLEAR_FACTOR * S1, else the best there is.
-        i = int(np.argmax(enough)) if enough.any() else int(np.argmax(score))
+        course, closest_i = best
         others = threat[0].copy()
         others[k] = False
-        if others.any() and closest[i] < self.teacher.s1:
+        if others.any() and closest_i < self.teacher.s1:
             return False  # conflicting duties no course of this side clears: the policy's call
         self.reset()
-        self.phase, self.course = "avoid", float(courses[i])
+        self.phase, self.course, self.side = "avoid", course, side
         self._r_prev = self._yaw_rate(g)
         course, speed = self._ship_course_speed(g)
         self._ship = (float(course[k]), float(speed[k]))
@@ -316,6 +353,12 @@ class Rule17Manoeuvre:
             # excursion before the closest approach the same way).
             back = self._predict(g, np.array([chi_r]), only)[0]
             if not opening or back < max(CLEAR_FACTOR * s1, min(d_j, 2.0 * s1)):
+                if self._predict(g, np.array([self.course]))[0] < s1:
+                    # The held course no longer clears (near-parallel courses close slowly, and
+                    # the turn never ends exactly where it was predicted): choose again.
+                    best = self._choose(x, g, self.side)
+                    if best is not None:
+                        self.course = best[0]
                 return self._steer(self.course, g)
             self.phase = "resume"
         if opening and abs(chi_r) < deg_to_rad(RESUMED_DEG):
