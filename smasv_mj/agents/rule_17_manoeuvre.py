@@ -316,12 +316,15 @@ class Rule17Manoeuvre:
                 f"the Rule 17 manoeuvre reads one observation of {self.obs_dim} numbers at a "
                 f"time (it is stateful), got shape {x.shape}"
             )
-        g, (_, _, threat, _) = self._geometry(x)
         if self.phase is None:
             _, _, _, late = self.teacher.label(x[None])
-            if not late[0] or not self.plan(x, g, threat):
+            if not late[0]:
+                return None  # the common case: no ship to act for as the stand-on vessel
+            g, (_, _, threat, _) = self._geometry(x)
+            if not self.plan(x, g, threat):
                 return None
             return self._steer(self.course, g)
+        g, (_, _, threat, _) = self._geometry(x)
         r = self._yaw_rate(g)
         step = 0.5 * (r + self._r_prev) * self.dt_s
         self._r_prev = r
