@@ -180,17 +180,10 @@ class Rule17Manoeuvre:
     def __init__(
         self, keys: Sequence[str], sizes: Sequence[int], *, dt_s: float = CONTROL_TIMESTEP_S
     ):
+        from smasv_mj.agents.stand_on_gate import checked_layout
         from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
-        keys, sizes = [str(k) for k in keys], [int(n) for n in sizes]
-        if len(keys) != len(sizes):
-            raise ValueError(f"{len(keys)} observation keys but {len(sizes)} sizes")
-        missing = [k for k in REQUIRED_KEYS if k not in keys]
-        if missing:
-            raise ValueError(
-                f"the Rule 17 manoeuvre needs the observation entries {list(REQUIRED_KEYS)}; "
-                f"missing {missing} (keys {keys})"
-            )
+        keys, sizes = checked_layout(keys, sizes, REQUIRED_KEYS, "the Rule 17 manoeuvre")
         self.keys, self.sizes, self.dt_s = keys, sizes, float(dt_s)
         self.teacher = ColregsTeacher(
             keys, sizes, rules_13d_17b=True, obstacle_clearance_m=OBSTACLE_CLEARANCE_M
@@ -375,26 +368,7 @@ class Rule17Manoeuvre:
 
 def manoeuvre_for(meta: dict, where: str = "policy file") -> Rule17Manoeuvre | None:
     """The layer a policy file's metadata asks for (None when ``rule_17_manoeuvre`` is absent
-    or false).
+    or false; errors as :func:`smasv_mj.agents.stand_on_gate.layer_from_meta`)."""
+    from smasv_mj.agents.stand_on_gate import layer_from_meta
 
-    Raises:
-        ValueError: the entry is not a bool, ``obs_keys`` / ``obs_sizes`` are missing or do not
-            fit ``obs_dim``, or lack an entry the layer reads; the message names ``where``.
-    """
-    on = meta.get(MANOEUVRE_KEY, False)
-    if not isinstance(on, bool):
-        raise ValueError(f"{where}: {MANOEUVRE_KEY} must be true or false, got {on!r}")
-    if not on:
-        return None
-    keys, sizes = meta.get("obs_keys"), meta.get("obs_sizes")
-    if not keys or not sizes:
-        raise ValueError(f"{where}: {MANOEUVRE_KEY} is true but obs_keys / obs_sizes are missing")
-    if sum(int(n) for n in sizes) != int(meta["obs_dim"]):
-        raise ValueError(
-            f"{where}: obs_sizes {list(sizes)} add up to {sum(int(n) for n in sizes)}, "
-            f"not obs_dim {meta['obs_dim']}"
-        )
-    try:
-        return Rule17Manoeuvre(keys, sizes)
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+    return layer_from_meta(meta, MANOEUVRE_KEY, Rule17Manoeuvre, where)

@@ -47,6 +47,21 @@ REQUIRED_KEYS = ("target", "velocity", "lidar", "traffic")
 """Observation entries the gate reads (the teacher's geometry, and the beams it resets)."""
 
 
+def checked_layout(keys, sizes, required, what: str) -> tuple[list[str], list[int]]:
+    """``(keys, sizes)`` as lists, checked: as many sizes as keys, and every ``required`` key
+    there (ValueError naming ``what`` otherwise)."""
+    keys, sizes = [str(k) for k in keys], [int(n) for n in sizes]
+    if len(keys) != len(sizes):
+        raise ValueError(f"{len(keys)} observation keys but {len(sizes)} sizes")
+    missing = [k for k in required if k not in keys]
+    if missing:
+        raise ValueError(
+            f"{what} needs the observation entries {list(required)}; missing {missing} "
+            f"(keys {keys})"
+        )
+    return keys, sizes
+
+
 class StandOnGate:
     """``gate(obs) -> obs'``: a flat observation (or an (N, obs_dim) batch) with the observed
     ships left out where the own ship stands on (module docstring), unchanged elsewhere.
@@ -58,15 +73,7 @@ class StandOnGate:
     def __init__(self, keys: Sequence[str], sizes: Sequence[int]):
         from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
-        keys, sizes = [str(k) for k in keys], [int(n) for n in sizes]
-        if len(keys) != len(sizes):
-            raise ValueError(f"{len(keys)} observation keys but {len(sizes)} sizes")
-        missing = [k for k in REQUIRED_KEYS if k not in keys]
-        if missing:
-            raise ValueError(
-                f"the stand-on gate needs the observation entries {list(REQUIRED_KEYS)}; "
-                f"missing {missing} (keys {keys})"
-            )
+        keys, sizes = checked_layout(keys, sizes, REQUIRED_KEYS, "the stand-on gate")
         # Rule 13(d)'s reading: a ship coming up from abaft the beam stays an overtaking ship
         # (the own ship stands on for it) after the own ship has turned.
         self.teacher = ColregsTeacher(keys, sizes, rules_13d_17b=True)
@@ -91,31 +98,37 @@ class StandOnGate:
         return out if x.ndim > 1 else out[0]
 
 
-def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
-    """The gate a policy file's metadata asks for (None when ``stand_on_gate`` is absent or
-    false).
+def layer_from_meta(meta: dict, key: str, make, where: str = "policy file"):
+    """``make(obs_keys, obs_sizes)`` where the policy-file metadata ``meta`` sets ``key`` true
+    (None where it is absent or false): what the gate and the Rule 17 manoeuvre share.
 
     Raises:
         ValueError: the entry is not a bool, ``obs_keys`` / ``obs_sizes`` are missing or do not
-            fit ``obs_dim``; the message names ``where``.
+            fit ``obs_dim``, or ``make`` refuses them; the message names ``where``.
     """
-    on = meta.get(GATE_KEY, False)
+    on = meta.get(key, False)
     if not isinstance(on, bool):
-        raise ValueError(f"{where}: {GATE_KEY} must be true or false, got {on!r}")
+        raise ValueError(f"{where}: {key} must be true or false, got {on!r}")
     if not on:
         return None
     keys, sizes = meta.get("obs_keys"), meta.get(SIZES_KEY)
     if not keys or not sizes:
-        raise ValueError(f"{where}: {GATE_KEY} is true but obs_keys / {SIZES_KEY} are missing")
+        raise ValueError(f"{where}: {key} is true but obs_keys / {SIZES_KEY} are missing")
     if sum(int(n) for n in sizes) != int(meta["obs_dim"]):
         raise ValueError(
             f"{where}: {SIZES_KEY} {list(sizes)} add up to {sum(int(n) for n in sizes)}, "
             f"not obs_dim {meta['obs_dim']}"
         )
     try:
-        return StandOnGate(keys, sizes)
+        return make(keys, sizes)
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
+
+
+def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
+    """The gate a policy file's metadata asks for (None when ``stand_on_gate`` is absent or
+    false; errors as :func:`layer_from_meta`)."""
+    return layer_from_meta(meta, GATE_KEY, StandOnGate, where)
 
 
 @command_line
