@@ -278,3 +278,28 @@ def test_the_teacher_policies_run_the_battery_and_give_way_to_starboard():
         assert head_on["first_manoeuvre"]["side"] == "starboard"
         assert not head_on["collision"] and not overtaken["collision"]
         assert head_on["targets"][0]["cpa_m"] >= 926.0
+
+
+def test_the_first_manoeuvre_after_risk_is_read_per_encounter():
+    """A turn made before risk with a ship appeared is not that ship's manoeuvre: the reading
+    takes the deviation at risk onset out and reads the next change beyond the threshold."""
+    import types
+
+    from smasv_mj.evaluation.counterfactual import manoeuvre_after
+
+    t = np.arange(0.0, 200.0, 2.0)
+    psi0 = np.zeros_like(t)
+    psi = np.where(t >= 20.0, -0.5, 0.0)  # 29 deg to port at 20 s (for some other ship)
+    psi = np.where(t >= 120.0, -0.5 + 0.3, psi)  # then 17 deg to starboard at 120 s
+
+    def rec(heading):
+        ships = {"own": np.stack([t, t, heading, np.ones_like(t)], axis=1)}
+        return types.SimpleNamespace(t_s=t, ships=ships)
+
+    with_t, free = rec(psi), rec(psi0)
+    early = manoeuvre_after(with_t, free, 0.0)
+    assert early == {"t_s": 20.0, "side": "port"}  # the episode's first manoeuvre
+    late = manoeuvre_after(with_t, free, 60.0)  # risk with the second ship from 60 s
+    assert late == {"t_s": 120.0, "side": "starboard"}
+    assert manoeuvre_after(with_t, free, 150.0) == {"t_s": None, "side": "none"}
+    assert manoeuvre_after(with_t, free, 500.0) == {"t_s": None, "side": "none"}

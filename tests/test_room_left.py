@@ -95,6 +95,12 @@ def test_the_battery_reports_the_room_left_and_the_cpa_share_within_reach():
         (len(rows) - reach.count(False)) / len(rows)
     )
     assert any("room left for ts01" in line for line in log)
+    # Every encounter with risk carries its own first manoeuvre after that risk appeared.
+    risky = [t for t in rows if t["detected_at_s"] is not None]
+    assert risky and all(
+        t["manoeuvre_after_risk"]["side"] in ("starboard", "port", "none") for t in risky
+    )
+    assert o["after_risk_encounters"] == len(risky)
     md = report_markdown(res)
     assert "## Room left at Rule 17(a)(ii)" in md and "crossing_stand_on" in md
     plain = run_battery(policy_source("autopilot"), 1, seed=SEED, log=lambda *_: None, types=types)

@@ -362,6 +362,7 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
         so = [t["stand_on"] for _, t in rows if "stand_on" in t]
         alone = [s for s in so if not s.get("with_give_way_duty", False)]
         room = [t["room_left"] for _, t in rows if "room_left" in t]
+        after = [t["manoeuvre_after_risk"]["side"] for _, t in rows if "manoeuvre_after_risk" in t]
         out[key] = {
             "episodes": len(eps),
             "encounters": len(rows),
@@ -374,6 +375,9 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
             "first_starboard_share": _rate([s == "starboard" for s in sides]),
             "first_port_share": _rate([s == "port" for s in sides]),
             "first_none_share": _rate([s == "none" for s in sides]),
+            # Per encounter: the first manoeuvre after risk with that ship appeared.
+            "after_risk_encounters": len(after),
+            "after_risk_starboard_share": _rate([s == "starboard" for s in after]),
             "first_time_median_s": _pct(t_fm, 50),
             "first_range_median_m": _pct(r_fm, 50),
             "compliance_mean": float(np.mean(comp)) if comp else None,
@@ -416,9 +420,10 @@ def report_markdown(res: dict) -> str:
     head = (
         "| {g} | episodes | encounters | collision | arrived | CPA median, nm | CPA p10, nm "
         "| CPA >= 0.5 nm | 1st manoeuvre stbd / port / none | 1st at, min | range then, nm "
+        "| stbd first after risk, per encounter (n) "
         "| compliance | stand-on held (n) | held, no give-way duty too (n) | stand-on dev., deg |"
     )
-    sep = "|---" * 15 + "|"
+    sep = "|---" * 16 + "|"
 
     def rows(table):
         for key, a in table.items():
@@ -433,13 +438,18 @@ def report_markdown(res: dict) -> str:
                 else f"{pc(a['stand_on_only_held_share'])} ({a['stand_on_only_encounters']})"
             )
             dev = a["stand_on_deviation_median_deg"]
+            after = (
+                "–"
+                if not a["after_risk_encounters"]
+                else f"{pc(a['after_risk_starboard_share'])} ({a['after_risk_encounters']})"
+            )
             yield (
                 f"| {key} | {a['episodes']} | {a['encounters']} | {pc(a['collision_rate'])} | "
                 f"{pc(a['arrived_rate'])} | {nm(a['cpa_median_m'])} | {nm(a['cpa_p10_m'])} | "
                 f"{pc(a['cpa_safe_share'])} | {pc(a['first_starboard_share'])} / "
                 f"{pc(a['first_port_share'])} / {pc(a['first_none_share'])} | "
                 f"{mins(a['first_time_median_s'])} | {nm(a['first_range_median_m'])} | "
-                f"{f2(a['compliance_mean'])} | {so} | {so_only} | "
+                f"{after} | {f2(a['compliance_mean'])} | {so} | {so_only} | "
                 f"{'–' if dev is None else f'{dev:.1f}'} |"
             )
 
@@ -452,7 +462,10 @@ def report_markdown(res: dict) -> str:
         f"mean compliance {f2(o['compliance_mean'])}; traffic-to-traffic contacts "
         f"{o['traffic_contacts']}. First manoeuvre: the own ship's heading parts from the same "
         f"episode's with no target by more than {res['manoeuvre_threshold_deg']:.0f} deg "
-        "(starboard positive); stand-on held: that deviation stayed within the threshold until "
+        "(starboard positive), once per episode; per encounter: the first change of that "
+        "deviation beyond the threshold after risk with that ship appeared (in a multi-ship "
+        "episode the episode's first manoeuvre may be for another ship); stand-on held: that "
+        "deviation stayed within the threshold until "
         'action was permitted (range <= 1 nm or TCPA <= 4 min); "no give-way duty too": '
         "over the stand-on encounters during which the own ship did not also have to keep out "
         "of the way of another target (Rule 17(a)(i) and Rules 13-16 then pull apart).",

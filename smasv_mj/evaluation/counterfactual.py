@@ -13,6 +13,10 @@ compare the own ship's headings at equal times:
   the lidar first sees a target: measured on a battery crossing with the shipped policy);
   its *side* is the sign of ``dev`` there (starboard > 0), with its time and the range to
   every target then. None if the two headings never part by more than the threshold.
+* **per encounter** (:func:`manoeuvre_after`): for each target with which risk appeared, the
+  first manoeuvre made after that moment (the deviation's change since then beyond the
+  threshold), and its side: in a multi-ship episode the episode's first manoeuvre may be for
+  another ship.
 * **stand-on hold** (Rule 17(a)(i): the stand-on vessel keeps her course and speed until the
   give-way vessel plainly fails to act): for a target the own ship stands on for, the largest
   ``|dev|`` and speed difference before the give-way vessel's CPA becomes critical: the first
@@ -175,6 +179,25 @@ def stand_on_hold(
     )
 
 
+def manoeuvre_after(rec, free, t_from_s: float, threshold_rad: float = MANOEUVRE_THRESHOLD_RAD):
+    """The first manoeuvre *made after* ``t_from_s`` (s): the first later sample whose
+    deviation from the twin has changed by more than ``threshold_rad`` since then, and its side
+    (the sign of that change); ``{"t_s": None, "side": "none"}`` if none. What the episode's
+    first manoeuvre cannot say in a multi-ship episode: whether the own ship, once risk with
+    one ship appeared, altered to starboard *for it* (an earlier turn for another ship is
+    already in the deviation at ``t_from_s`` and is taken out)."""
+    t, dev = heading_deviation(rec, free)
+    k0 = int(np.searchsorted(t, t_from_s - 1e-9))
+    if k0 >= len(t):
+        return {"t_s": None, "side": "none"}
+    change = (dev[k0:] - dev[k0] + math.pi) % (2.0 * math.pi) - math.pi
+    big = np.flatnonzero(np.abs(change) > threshold_rad)
+    if big.size == 0:
+        return {"t_s": None, "side": "none"}
+    k = int(big[0])
+    return {"t_s": float(t[k0 + k]), "side": "starboard" if change[k] > 0 else "port"}
+
+
 def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
     """Every COLREG reading of ``rec`` against its no-target twin ``free``: the first
     manoeuvre, and per target its encounter, CPA and compliance
@@ -185,6 +208,8 @@ def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
     for enc in rec.encounters:
         a = enc.as_dict()
         a["range_at_first_manoeuvre_m"] = fm.range_m.get(enc.target)
+        if enc.detected_at_s is not None:  # once risk with this ship appeared
+            a["manoeuvre_after_risk"] = manoeuvre_after(rec, free, enc.detected_at_s)
         if enc.role == "stand_on":
             a["stand_on"] = stand_on_hold(rec, free, enc.target).as_dict()
         rows.append(a)
