@@ -233,3 +233,20 @@ def test_battery_encounters_the_gated_policy_passes_too_close_are_passed_clear(t
     assert all(t["cpa_m"] >= SAFE_DISTANCE_M for t in got["layered"])
     for g, w in zip(got["gated"], got["layered"], strict=True):
         assert g["stand_on"]["t_critical_s"] == w["stand_on"]["t_critical_s"]
+
+
+def test_the_layer_hands_the_gate_the_stand_on_reading_it_read():
+    """One teacher reading per step: where the layer leaves the rudder to the policy it passes
+    its stand-on reading on to the gate, and that reading is the gate's own (the layer's lidar
+    clearance does not change it)."""
+    from smasv_mj.agents.stand_on_gate import StandOnGate
+
+    gate, layer = StandOnGate(KEYS, SIZES), Rule17Manoeuvre(KEYS, SIZES)
+    walled = observation([FAR_PORT])
+    walled[3:27] = 0.1
+    for obs in (observation(), observation([FAR_PORT]), observation([STBD]), walled):
+        layer.reset()
+        assert layer(obs) is None
+        assert layer.stand_on == bool(gate.mask(obs)[0])
+        assert np.array_equal(gate(obs, stand_on=layer.stand_on), gate(obs))
+    assert layer.stand_on is True  # the walled ship far on the port side: stand on

@@ -85,15 +85,6 @@ def model_card(c: CardInputs) -> str:
             if c.meta.get("stand_on_gate")
             else []
         ),
-        *(
-            [
-                "- with the Rule 17(a)(ii) manoeuvre (smasv_mj.agents.rule_17_manoeuvre): where "
-                "the give-way ship has not acted by 1 nm / 4 min, a planned turn away is held "
-                "until the route is clear; the file carries it (`rule_17_manoeuvre = true`)"
-            ]
-            if c.meta.get("rule_17_manoeuvre")
-            else []
-        ),
         f"- configuration: `{c.run_dir / 'config.toml'}` of the run; "
         f"{c.algo} settings {dict(c.algo_config)}",
         _task_options_line(run["task"], task_options),

@@ -143,12 +143,14 @@ class Policy:
 
     def __call__(self, obs) -> np.ndarray:
         flat = self.flatten(obs)
+        stand_on = None
         if self.manoeuvre is not None:
             rudder = self.manoeuvre(flat)
             if rudder is not None:
                 return rudder
+            stand_on = self.manoeuvre.stand_on  # the same teacher reading (None: not read)
         if self.gate is not None:
-            flat = self.gate(flat)
+            flat = self.gate(flat, stand_on=stand_on)
         x = torch.from_numpy(flat).reshape(1, -1)
         with torch.inference_mode():
             if self._norm is not None:

@@ -68,7 +68,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from smasv_mj.colregs import SAFE_DISTANCE_M
-from smasv_mj.units import deg_to_rad
+from smasv_mj.tasks.config import TaskConfig
+from smasv_mj.units import deg_to_rad, wrap_to_pi
 
 MANOEUVRE_KEY = "rule_17_manoeuvre"
 """Policy-file key: true when the file's policy acts through this layer."""
@@ -97,14 +98,11 @@ teacher's ``clear_factor``)."""
 RESUMED_DEG = 15.0
 OBSTACLE_CLEARANCE_M = SAFE_DISTANCE_M
 MAX_MANOEUVRE_S = 1800.0
-CONTROL_TIMESTEP_S = 2.0
-"""The tasks' control step (``TaskConfig.control_timestep_s``): the heading integration's step."""
+CONTROL_TIMESTEP_S = TaskConfig().control_timestep_s
+"""The tasks' control step (2 s): the heading integration's step; a task run at another
+``control_timestep_s`` needs ``Rule17Manoeuvre(..., dt_s=...)``."""
 _MATCH_COURSE_RAD = deg_to_rad(15.0)
 _MATCH_SPEED_MS = 1.5
-
-
-def _wrap(a):
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def predicted_closest_range(
@@ -205,12 +203,11 @@ class Rule17Manoeuvre:
         self.elapsed_s = 0.0
         self._r_prev = 0.0
         self._ship: tuple[float, float] | None = None  # its course (plan frame) and speed
+        self.stand_on: bool | None = None  # the last observation's stand-on reading, if read
 
     # ------------------------------------------------------------------ reading
     def _geometry(self, x: np.ndarray):
-        t = self.teacher
-        g = t._still_overtaken(t._geometry(x[None]))
-        return g, t._duties(g)
+        return self.teacher.reading(x[None])
 
     def _yaw_rate(self, g) -> float:
         return float(g["vel"][0, 2]) * self.teacher.speed_ms / self.teacher.length_m
@@ -242,7 +239,7 @@ class Rule17Manoeuvre:
         if self._ship is None or not present.any():
             return None
         course, speed = self._ship_course_speed(g)
-        dc = np.abs(_wrap(course - self._ship[0]))
+        dc = np.abs(wrap_to_pi(course - self._ship[0]))
         ds = np.abs(speed - self._ship[1])
         ok = present & (dc < _MATCH_COURSE_RAD) & (ds < _MATCH_SPEED_MS)
         if not ok.any():
@@ -250,11 +247,11 @@ class Rule17Manoeuvre:
         return int(np.argmin(np.where(ok, dc / _MATCH_COURSE_RAD + ds / _MATCH_SPEED_MS, np.inf)))
 
     def _bow_blocked(self, x: np.ndarray, g) -> bool:
-        return bool(self.teacher._blocked(x[None], g, np.zeros((1, 1)))[0, 0])
+        return bool(self.teacher.blocked(x[None], g, np.zeros((1, 1)))[0, 0])
 
     def _steer(self, course_rad: float, g) -> np.ndarray:
         t = self.teacher
-        delta = t.kp * float(_wrap(course_rad)) - t.kd * self._yaw_rate(g)
+        delta = t.kp * float(wrap_to_pi(course_rad)) - t.kd * self._yaw_rate(g)
         return np.array([np.clip(delta / t.max_rudder_rad, -1.0, 1.0)], dtype=np.float32)
 
     # ------------------------------------------------------------------ acting
@@ -266,7 +263,7 @@ class Rule17Manoeuvre:
         chi_r = float(g["chi_r"][0, 0])
         courses = chi_r + side * ALTERATIONS_RAD
         closest, when = self._predict(g, courses, with_time=True)
-        blocked = self.teacher._blocked(x[None], g, courses[None, :])[0]
+        blocked = self.teacher.blocked(x[None], g, courses[None, :])[0]
         if blocked.all():
             return None
         score = np.where(blocked, -np.inf, closest)
@@ -309,8 +306,12 @@ class Rule17Manoeuvre:
                 f"the Rule 17 manoeuvre reads one observation of {self.obs_dim} numbers at a "
                 f"time (it is stateful), got shape {x.shape}"
             )
+        self.stand_on = None
         if self.phase is None:
-            _, _, _, late = self.teacher.label(x[None])
+            _, _, stand_on, late = self.teacher.label(x[None])
+            # The teacher's stand-on reading of this observation, for the gate behind (it does
+            # not depend on the lidar clearance this teacher has): one reading per step.
+            self.stand_on = bool(stand_on[0])
             if not late[0]:
                 return None  # the common case: no ship to act for as the stand-on vessel
             g, (_, _, threat, _) = self._geometry(x)

@@ -83,14 +83,16 @@ class StandOnGate:
         """``(N,)`` bool: the rows of ``obs`` in which the own ship stands on."""
         return self.teacher.stand_on(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
 
-    def __call__(self, obs) -> np.ndarray:
+    def __call__(self, obs, stand_on=None) -> np.ndarray:
+        """``stand_on``: the :meth:`mask` of ``obs`` where the caller has it already (the
+        Rule 17 layer reads the same teacher reading each step), else it is computed."""
         x = np.asarray(obs)
         batch = np.atleast_2d(x)
         if batch.shape[-1] != self.obs_dim:
             raise ValueError(
                 f"the stand-on gate expects {self.obs_dim} numbers, got {batch.shape[-1]}"
             )
-        rows = self.mask(batch)
+        rows = self.mask(batch) if stand_on is None else np.atleast_1d(np.asarray(stand_on, bool))
         if not rows.any():
             return x
         out = np.array(batch, dtype=x.dtype if x.dtype.kind == "f" else np.float64)

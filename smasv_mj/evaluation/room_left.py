@@ -41,13 +41,12 @@ from pathlib import Path
 
 import numpy as np
 
+from smasv_mj.tasks import MAX_RUDDER_COMMAND_RAD
 from smasv_mj.tasks.world import OWN_SHIP
 from smasv_mj.units import deg_to_rad, wrap_to_pi
 
 HORIZON_S = 900.0
 """How long each manoeuvre is sailed after the Rule 17(a)(ii) point, s."""
-ACTION_SCALE_RAD = deg_to_rad(20.0)
-"""Rudder angle of action 1.0 (the tasks' action range, +-20 deg)."""
 MANOEUVRES: tuple[tuple[str, float], ...] = (
     *(("rudder", c) for c in (1.0, 0.5, -0.5, -1.0)),
     *(("turn", deg_to_rad(d)) for d in (45.0, 90.0, 135.0, -45.0, -90.0, -135.0)),
@@ -124,7 +123,7 @@ class _Replay:
         if self.course is None:
             self.course = psi + value
         delta = self.kp * wrap_to_pi(self.course - psi) - self.kd * ph.nu(OWN_SHIP)[2]
-        return np.array([max(-1.0, min(1.0, delta / ACTION_SCALE_RAD))])
+        return np.array([max(-1.0, min(1.0, delta / MAX_RUDDER_COMMAND_RAD))])
 
 
 def _cpa_with(rec, target: str, start: int = 0) -> float:
@@ -138,7 +137,8 @@ def _cpa_with(rec, target: str, start: int = 0) -> float:
 
 def held_track(data: dict, target: str, free, folder: Path, seed, task_options=None):
     """The held run (module docstring, step 1): the scenario ``data`` with ``target`` alone,
-    the own ship replaying ``free``'s actions. Returns its record."""
+    the own ship replaying ``free``'s actions. Returns ``(record, env_and)``: its record, and
+    ``env_and(manoeuvre, until) -> (env, controller)`` for the manoeuvre runs of the same file."""
     import smasv_mj
     from smasv_mj.evaluation.episode import run_episode
     from smasv_mj.evaluation.scenario_files import write_scenario

@@ -283,6 +283,22 @@ class ColregsTeacher:
         hold = risk & stand_on & ~must_act
         return risk, must_act, threat, hold
 
+    def reading(self, obs):
+        """``(g, (risk, must_act, threat, hold))`` for a batch of observations: the geometry
+        of every observed ship as :meth:`label` reads it (Rule 13(d) applied with
+        ``rules_13d_17b``) and its duty masks, ``(n, slots)`` each: for layers that act on the
+        same reading (:mod:`smasv_mj.agents.rule_17_manoeuvre`)."""
+        g = self._geometry(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
+        if self.rules_13d_17b:
+            g = self._still_overtaken(g)
+        return g, self._duties(g)
+
+    def blocked(self, obs, g, desired) -> np.ndarray:
+        """``(n, candidates)`` bool: the courses ``desired`` (rad from the bow) the lidar sees
+        blocked closer than ``obstacle_clearance_m`` on the arc the bow sweeps to reach them
+        (the test :meth:`label` applies; needs ``obstacle_clearance_m``)."""
+        return self._blocked(np.atleast_2d(np.asarray(obs, dtype=np.float64)), g, desired)
+
     def stand_on(self, obs) -> np.ndarray:
         """``(N,)`` bool: states where the own ship stands on (Rule 17(a)(i): risk with a ship
         that must keep out of its way, Rule 17(a)(ii) not reached) and no observed ship asks
