@@ -53,7 +53,7 @@ class Policy:
     the mapping's own order (what ``dm_control.rl.control.flatten_observation`` does).
     """
 
-    def __init__(self, meta: dict[str, Any], gate=None, manoeuvre=None):
+    def __init__(self, meta: dict[str, Any], gate=None, manoeuvre=None, ship_free=None):
         p = meta["policy"]
         kind = p["kind"]
         if kind not in _ACTORS:
@@ -71,6 +71,9 @@ class Policy:
             (norm["mean"].float(), norm["std"].float(), float(norm["clip"])) if norm else None
         )
         self.meta = {k: v for k, v in meta.items() if k != "policy"}
+        if isinstance(self.meta.get("ship_free_policy"), dict):  # its weights: not metadata
+            entry = self.meta["ship_free_policy"]
+            self.meta["ship_free_policy"] = {k: v for k, v in entry.items() if k != "policy"}
         from smasv_mj.agents.stand_on_gate import gate_for
 
         # Rule 17(a)(i) in front of the actor where the file asks for it (agents.stand_on_gate);
@@ -81,6 +84,11 @@ class Policy:
         # Rule 17(a)(ii)/(b): the stand-on ship's planned manoeuvre (agents.rule_17_manoeuvre);
         # stateful, so one per ship (fresh) and reset between episodes (reset).
         self.manoeuvre = manoeuvre if manoeuvre is not None else manoeuvre_for(meta)
+        from smasv_mj.agents.ship_free_actor import ship_free_for
+
+        # Where the actor would be fed no ship, the static-obstacle actor steers
+        # (agents.ship_free_actor).
+        self.ship_free = ship_free if ship_free is not None else ship_free_for(meta)
 
     def reset(self) -> None:
         """Start of an episode: forget any Rule 17 manoeuvre under way (no-op without one)."""
@@ -151,6 +159,10 @@ class Policy:
             stand_on = self.manoeuvre.stand_on  # the same teacher reading (None: not read)
         if self.gate is not None:
             flat = self.gate(flat, stand_on=stand_on)
+        if self.ship_free is not None:
+            action = self.ship_free(flat)
+            if action is not None:
+                return action
         x = torch.from_numpy(flat).reshape(1, -1)
         with torch.inference_mode():
             if self._norm is not None:
@@ -178,14 +190,12 @@ def policy_meta_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
     return meta
 
 
-def load_policy(source: str | Path = "pretrained") -> Policy:
-    """The deterministic policy of ``source``: ``"pretrained"`` (the shipped SAC policy for
-    ``env_train``), a policy file, a checkpoint file, or a run folder (its newer of
-    ``policy.pt`` and ``checkpoint.pt`` by the step they record).
+def resolve_policy_path(source: str | Path) -> Path:
+    """The file ``source`` names: a shipped policy's name (:data:`PRETRAINED_FILES`), a file,
+    or a run folder (its newer of ``policy.pt`` and ``checkpoint.pt`` by the step they record).
 
     Raises:
-        CheckpointNotFoundError: nothing at ``source`` (also a ``FileNotFoundError``).
-        CheckpointError: a damaged, inconsistent or non-finite file, naming it.
+        CheckpointNotFoundError: nothing there (also a ``FileNotFoundError``).
     """
     if str(source) in PRETRAINED_FILES:
         path = PRETRAINED_DIR / PRETRAINED_FILES[str(source)]
@@ -201,17 +211,32 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
             path = newest_policy_source(path)
         elif not path.exists():
             raise CheckpointNotFoundError(f"{source}: no such policy file")
+    return path
+
+
+def load_policy(source: str | Path = "pretrained") -> Policy:
+    """The deterministic policy of ``source``: ``"pretrained"`` (the shipped SAC policy for
+    ``env_train``), a policy file, a checkpoint file, or a run folder (its newer of
+    ``policy.pt`` and ``checkpoint.pt`` by the step they record).
+
+    Raises:
+        CheckpointNotFoundError: nothing at ``source`` (also a ``FileNotFoundError``).
+        CheckpointError: a damaged, inconsistent or non-finite file, naming it.
+    """
+    path = resolve_policy_path(source)
     meta = load_policy_file(path)
     from smasv_mj.agents.rule_17_manoeuvre import manoeuvre_for
+    from smasv_mj.agents.ship_free_actor import ship_free_for
     from smasv_mj.agents.stand_on_gate import gate_for
 
-    try:  # a damaged gate or manoeuvre entry: an error naming the file
+    try:  # a damaged gate, manoeuvre or ship-free entry: an error naming the file
         gate = gate_for(meta, str(path))
         manoeuvre = manoeuvre_for(meta, str(path))
+        ship_free = ship_free_for(meta, str(path))
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     try:
-        return Policy(meta, gate=gate, manoeuvre=manoeuvre)
+        return Policy(meta, gate=gate, manoeuvre=manoeuvre, ship_free=ship_free)
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
         # load_state_dict: missing or misshapen weights for the recorded actor.
         detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__

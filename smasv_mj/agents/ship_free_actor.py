@@ -1,0 +1,178 @@
+"""Where the actor is fed no ship, the static-obstacle actor steers.
+
+Fine-tuned with traffic, the shipped actors lost some of what they knew among the charted and
+unknown obstacles alone: ``pretrained-static`` reaches 98 % of ``env_train``'s 100 held-out
+episodes, every actor trained on from it with ships 93-94 %. Those states, with no ship in view,
+are the ones the static actor was trained on and the ship-trained actor was trained away from.
+A policy file with a ``"ship_free_policy"`` entry (a whole policy file's metadata: the static
+actor, its ``obs_keys`` a subset of the file's) is two actors and a switch in front of them: in
+every state in which the observation the actor would be fed (after the stand-on gate,
+:mod:`smasv_mj.agents.stand_on_gate`) shows no ship (every ``traffic`` row's *present* flag
+off: none inside radar range, or the only ones there are ships the own ship stands on for and
+the gate has left out), the static actor steers, fed the entries it knows; in every other state
+the ship-trained actor does, and the Rule 17(a)(ii) layer
+(:mod:`smasv_mj.agents.rule_17_manoeuvre`) before both. What the ship-trained actor learned
+(giving way, Rule 17(a)(ii) before the layer takes over) is used wherever a ship is in view; what
+the static one learned, wherever none is.
+
+The switch reads only the observation (no state): the same observation always gets the same
+action, and the no-target twin the COLREG battery measures manoeuvres against is the static
+actor's track. ``python -m smasv_mj.agents.ship_free_actor IN STATIC OUT`` writes a copy of
+policy file IN with STATIC's actor as its ship-free actor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from smasv_mj.cli import command_line
+
+SHIP_FREE_KEY = "ship_free_policy"
+"""Policy-file key: the metadata of the policy that steers where the actor is fed no ship."""
+_NESTED_KEYS = ("stand_on_gate", "rule_17_manoeuvre", SHIP_FREE_KEY)
+"""Entries a ship-free policy may not carry itself: it sees no ship, so nothing to gate."""
+
+
+class ShipFreeActor:
+    """``actor(flat) -> action or None``: the static policy's action where ``flat`` (the
+    observation the ship-trained actor would be fed, in ``keys`` order) shows no ship, else
+    None.
+
+    Raises:
+        ValueError: ``keys`` has no ``traffic`` entry, or the static policy reads an entry
+            ``keys`` lacks.
+    """
+
+    def __init__(self, policy, keys: Sequence[str], sizes: Sequence[int]):
+        from smasv_mj.agents.stand_on_gate import checked_layout
+        from smasv_mj.tasks.navigation import TRAFFIC_FEATURES, TRAFFIC_SLOTS_OBSERVED
+
+        keys, sizes = checked_layout(keys, sizes, ("traffic",), "the ship-free actor")
+        offsets, pos = {}, 0
+        for k, n in zip(keys, sizes, strict=True):
+            offsets[k] = (pos, n)
+            pos += n
+        if offsets["traffic"][1] != TRAFFIC_SLOTS_OBSERVED * TRAFFIC_FEATURES:
+            raise ValueError(
+                f"the traffic entry has {offsets['traffic'][1]} numbers, expected "
+                f"{TRAFFIC_SLOTS_OBSERVED} x {TRAFFIC_FEATURES}"
+            )
+        wanted = policy.obs_keys
+        if wanted is None:
+            raise ValueError("the ship-free policy records no obs_keys")
+        missing = [k for k in wanted if k not in offsets]
+        if missing:
+            raise ValueError(
+                f"the ship-free policy reads {missing}, which the file's observation {keys} lacks"
+            )
+        self.policy = policy
+        self._index = np.concatenate([np.arange(offsets[k][0], sum(offsets[k])) for k in wanted])
+        if self._index.size != policy.obs_dim:
+            raise ValueError(
+                f"the ship-free policy's entries {wanted} give {self._index.size} numbers in "
+                f"this layout, it expects {policy.obs_dim}"
+            )
+        start = offsets["traffic"][0]
+        self._present = start + TRAFFIC_FEATURES * np.arange(TRAFFIC_SLOTS_OBSERVED)
+
+    def sees_ship(self, flat: np.ndarray) -> bool:
+        """True where some traffic row of ``flat`` is present (its first feature > 0.5)."""
+        return bool((flat[self._present] > 0.5).any())
+
+    def __call__(self, flat: np.ndarray) -> np.ndarray | None:
+        if self.sees_ship(flat):
+            return None
+        return self.policy(flat[self._index])
+
+
+def ship_free_for(meta: dict, where: str = "policy file") -> ShipFreeActor | None:
+    """The ship-free actor a policy file's metadata asks for (None without the entry).
+
+    Raises:
+        ValueError: the entry is not a policy's metadata (damaged weights, another format), it
+            carries a gate / layer / ship-free entry of its own, or it does not fit the file's
+            observation layout; the message names ``where``.
+    """
+    entry = meta.get(SHIP_FREE_KEY)
+    if entry is None:
+        return None
+    from smasv_mj.agents.checkpoint import CheckpointError, check_policy_meta
+    from smasv_mj.agents.policy import Policy
+    from smasv_mj.agents.stand_on_gate import SIZES_KEY
+
+    if not isinstance(entry, dict):
+        raise ValueError(f"{where}: {SHIP_FREE_KEY} must be a policy's metadata, got {entry!r}")
+    try:
+        check_policy_meta(f"{where} [{SHIP_FREE_KEY}]", entry)
+    except CheckpointError as exc:
+        raise ValueError(str(exc)) from None
+    nested = [k for k in _NESTED_KEYS if entry.get(k)]
+    if nested:
+        raise ValueError(f"{where}: its {SHIP_FREE_KEY} carries {nested} itself")
+    keys, sizes = meta.get("obs_keys"), meta.get(SIZES_KEY)
+    if not keys or not sizes:
+        raise ValueError(f"{where}: {SHIP_FREE_KEY} is set but obs_keys / {SIZES_KEY} are missing")
+    try:
+        return ShipFreeActor(Policy(entry), keys, sizes)
+    except (RuntimeError, KeyError, TypeError) as exc:  # load_state_dict: weights do not fit
+        detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
+        raise ValueError(f"{where}: {SHIP_FREE_KEY}: the weights do not fit: {detail}") from None
+    except ValueError as exc:
+        raise ValueError(f"{where}: {SHIP_FREE_KEY}: {exc}") from None
+
+
+@command_line
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m smasv_mj.agents.ship_free_actor IN STATIC OUT``: a copy of policy file IN
+    whose ship-free states STATIC's actor steers."""
+    from smasv_mj.agents.checkpoint import (
+        DIGEST_KEY,
+        CheckpointError,
+        load_policy_file,
+        save_checked,
+    )
+    from smasv_mj.agents.policy import resolve_policy_path
+
+    ap = argparse.ArgumentParser(
+        prog="python -m smasv_mj.agents.ship_free_actor", description=main.__doc__
+    )
+    ap.add_argument("source", help="a policy file trained with ships (its `traffic` input)")
+    ap.add_argument(
+        "static", help="the policy that steers where no ship is seen (e.g. pretrained-static)"
+    )
+    ap.add_argument("out", type=Path, help="where to write the copy")
+    args = ap.parse_args(argv)
+    try:
+        src = resolve_policy_path(args.source)
+        meta = load_policy_file(src)
+        static_path = resolve_policy_path(args.static)
+        static = load_policy_file(static_path)
+    except (CheckpointError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    nested = [k for k in _NESTED_KEYS if static.get(k)]
+    if nested:
+        print(f"error: {static_path}: carries {nested}; give a plain actor's file", file=sys.stderr)
+        return 2
+    entry = {k: v for k, v in static.items() if k != DIGEST_KEY}
+    entry["source_file"] = str(args.static)
+    out = {k: v for k, v in meta.items() if k != DIGEST_KEY}
+    out[SHIP_FREE_KEY] = entry
+    try:
+        ship_free_for(out, str(src))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save_checked(out, args.out)
+    print(f"wrote {args.out}: {src}, with {args.static}'s actor where no ship is seen")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
