@@ -69,6 +69,7 @@ a = pol(env.reset().observation)
 out["pretrained"] = {
     "gated": pol.gate is not None,
     "rule_17": pol.manoeuvre is not None,
+    "ship_free": pol.ship_free is not None,
     "action": [float(x) for x in a],
 }
 print(json.dumps(out))
@@ -147,7 +148,8 @@ def test_the_wheel_works_from_another_folder(tmp_path):
     assert all(n > 0 for _, n in out["tasks"])
     assert out["gym_obs"] > 0
     assert out["entry_points"] == ["smasv_mj.envs:register_envs"]
-    assert out["pretrained"]["gated"] and out["pretrained"]["rule_17"]
+    shipped = out["pretrained"]
+    assert shipped["gated"] and shipped["rule_17"] and shipped["ship_free"]
     assert len(out["pretrained"]["action"]) == 1 and -1.0 <= out["pretrained"]["action"][0] <= 1.0
 
     run_dir = work / "runs" / "smoke"

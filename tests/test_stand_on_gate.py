@@ -77,8 +77,9 @@ def test_gate_refuses_an_observation_it_cannot_read():
 @pytest.fixture(scope="module")
 def pretrained_meta():
     """The shipped policy's actor without its gate and its Rule 17 layer (the shipped file
-    carries both)."""
-    return {**load_policy_file(PRETRAINED_PATH), "stand_on_gate": False, "rule_17_manoeuvre": False}
+    carries both, and a ship-free actor: left out too, so the actor alone steers)."""
+    meta = {k: v for k, v in load_policy_file(PRETRAINED_PATH).items() if k != "ship_free_policy"}
+    return {**meta, "stand_on_gate": False, "rule_17_manoeuvre": False}
 
 
 def gated(meta):
@@ -206,13 +207,13 @@ def test_run_config_acts_through_the_gate_and_its_policy_files_carry_it(tmp_path
     assert "stand-on gate" in out.with_suffix(".md").read_text()
 
 
-def test_gated_policy_holds_on_battery_encounters_it_stands_on_for():
+def test_gated_policy_holds_on_battery_encounters_it_stands_on_for(pretrained_meta):
     """Real episodes, read as evaluation reads them (against the no-target twin): behind the
     gate the shipped policy's heading does not part from the twin's until Rule 17(a)(ii)."""
     from smasv_mj.evaluation.battery import run_battery
     from smasv_mj.evaluation.policies import PolicySource
 
-    policy = Policy(gated({**load_policy_file(PRETRAINED_PATH), "rule_17_manoeuvre": False}))
+    policy = Policy(gated(pretrained_meta))  # the traffic-trained actor alone behind the gate
     assert load_policy("pretrained").gate is not None  # the shipped file is gated itself
     source = PolicySource("gated", "pretrained + stand-on gate", policy)
     res = run_battery(source, 2, 1, log=lambda *a: None, types=("crossing_stand_on", "overtaken"))
