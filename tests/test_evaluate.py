@@ -191,6 +191,47 @@ def test_a_stand_on_encounter_during_a_give_way_duty_is_marked_conflicting():
     assert not give_way_duty_during(so_none, [so_none, during])
 
 
+def test_a_ship_given_way_to_before_risk_showed_still_makes_the_stand_on_beside_it_conflicting():
+    """The own ship turns 60 deg to starboard at once for a ship 8 nm ahead on a reciprocal
+    course: in the episode risk with it never appears; in the situation before it acted (the
+    twin's straight track) it is a head-on give-way encounter. A ship crossing from port later
+    is stood on for while that duty lasts: conflicting."""
+    from smasv_mj.evaluation.counterfactual import read_against_twin
+    from smasv_mj.evaluation.encounters import target_encounters
+
+    t = np.arange(0.0, 2400.0, 10.0)
+    own = _sail(t, np.clip(t / 120.0, 0.0, 1.0) * np.radians(60.0))
+    ahead = np.zeros((len(t), 4))
+    ahead[:, 0], ahead[:, 2], ahead[:, 3] = 8 * 1852.0 - 6.0 * t, np.pi, 6.0
+    # Crossing from port onto the own ship's new track, meeting it at 25 min.
+    k = int(np.searchsorted(t, 1500.0))
+    chi = own[k, 2] + np.pi / 2  # from the own port beam towards starboard
+    port = np.zeros((len(t), 4))
+    port[:, 0] = own[k, 0] + 6.0 * (t - 1500.0) * np.cos(chi)
+    port[:, 1] = own[k, 1] + 6.0 * (t - 1500.0) * np.sin(chi)
+    port[:, 2], port[:, 3] = chi, 6.0
+
+    class Rec(_Rec):
+        def __init__(self, t, ships):
+            super().__init__(t, ships["own"])
+            self.ships = ships
+            self.encounters = target_encounters(self)
+
+    rec = Rec(t, {"own": own, "ts01": port, "ts02": ahead})
+    free = _Rec(t, _sail(t, np.zeros_like(t)))
+    _, rows = read_against_twin(rec, free)
+    by = {a["target"]: a for a in rows}
+    assert by["ts02"]["role"] == "none"  # the episode never saw risk with it
+    assert by["ts02"]["twin"]["role"] == "give_way"  # the situation before the turn did
+    assert by["ts01"]["role"] == "stand_on"
+    assert by["ts01"]["stand_on"]["with_give_way_duty"]
+    # The episode's reading alone would not have counted it.
+    from smasv_mj.evaluation.counterfactual import give_way_duty_during
+
+    untwinned = [{k: v for k, v in a.items() if k != "twin"} for a in rows]
+    assert not give_way_duty_during(untwinned[[a["target"] for a in rows].index("ts01")], untwinned)
+
+
 def test_one_rollout_gives_the_same_episode_through_dm_control_and_gymnasium():
     from smasv_mj.tasks.gym import make
 

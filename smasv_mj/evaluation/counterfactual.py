@@ -28,6 +28,12 @@ compare the own ship's headings at equal times:
   give-way role, risk with it began before this one's action became permitted and its CPA
   came after risk with this one began): Rule 17(a)(i) and Rules 13-16 then ask for
   opposite things, so the held share is also reported over the encounters without one.
+  The give-way duty is read twice: on the episode, and on the situation as it stood before
+  the own ship acted (:func:`twin_situation`: the no-target twin's own track against the
+  target's; Rule 7 judges risk on that situation). A ship given way to early, at radar
+  range, never comes into risk in the episode's reading, yet the own ship had the duty, and
+  the alteration it made for it is no failure to stand on for the ship beside it. Each row
+  carries its ``twin`` reading (role, risk from, CPA).
 
 The twin world (:func:`twin_environment`) of a scenario is its file without the
 ``[[targets]]`` (:func:`~smasv_mj.evaluation.scenario_files.without_targets`): target
@@ -198,6 +204,42 @@ def manoeuvre_after(rec, free, t_from_s: float, threshold_rad: float = MANOEUVRE
     return {"t_s": float(t[k0 + k]), "side": "starboard" if change[k] > 0 else "port"}
 
 
+class _Situation:
+    """The own ship's track from the no-target twin, the target ships' from the episode, over
+    the samples both records have: the parts of an episode record the encounter reading uses."""
+
+    def __init__(self, rec, free):
+        n = min(len(rec.t_s), len(free.t_s))
+        self.t_s = np.asarray(rec.t_s[:n])
+        self.target_labels = getattr(rec, "target_labels", {})
+        self.ships, self._masks = {}, {}
+        for name in rec.ships:
+            src = free if name == OWN_SHIP else rec
+            self.ships[name] = src.ships[name][:n]
+            self._masks[name] = np.asarray(src.sailing_or_last(name))[:n]
+
+    def sailing_or_last(self, name: str) -> np.ndarray:
+        return self._masks[name]
+
+
+def twin_situation(rec, free) -> dict[str, dict]:
+    """Per target: its encounter with the own ship as the situation stood had the own ship
+    not acted (the twin's own track against the target's as sailed): ``{"role",
+    "detected_at_s", "t_cpa_s", "cpa_m"}``. Exact for targets that hold their course; a target
+    that reacted to the own ship is taken as it sailed."""
+    from smasv_mj.evaluation.encounters import target_encounters
+
+    out = {}
+    for enc in target_encounters(_Situation(rec, free)):
+        out[enc.target] = {
+            "role": enc.role,
+            "detected_at_s": enc.detected_at_s,
+            "t_cpa_s": enc.t_cpa_s,
+            "cpa_m": enc.cpa_m,
+        }
+    return out
+
+
 def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
     """Every COLREG reading of ``rec`` against its no-target twin ``free``: the first
     manoeuvre, and per target its encounter, CPA and compliance
@@ -213,6 +255,10 @@ def read_against_twin(rec, free) -> tuple[dict, list[dict]]:
         if enc.role == "stand_on":
             a["stand_on"] = stand_on_hold(rec, free, enc.target).as_dict()
         rows.append(a)
+    if any("stand_on" in a for a in rows):  # the twin's duties matter only beside a stand-on
+        twin = twin_situation(rec, free)
+        for a in rows:
+            a["twin"] = twin.get(a["target"])
     for a in rows:
         if "stand_on" in a:
             a["stand_on"]["with_give_way_duty"] = give_way_duty_during(a, rows)
@@ -227,11 +273,15 @@ def give_way_duty_during(stand_on_row: dict, rows: list[dict]) -> bool:
         return False
     until = so["t_critical_s"] if so["t_critical_s"] is not None else stand_on_row["t_cpa_s"]
     for other in rows:
-        if other is stand_on_row or other["role"] != "give_way":
+        if other is stand_on_row:
             continue
-        began = other.get("detected_at_s")
-        if began is not None and began <= until and other["t_cpa_s"] >= so["t_risk_s"]:
-            return True
+        # The episode's reading, then the situation before the own ship acted (module docstring).
+        for reading in (other, other.get("twin") or {}):
+            if reading.get("role") != "give_way":
+                continue
+            began = reading.get("detected_at_s")
+            if began is not None and began <= until and reading["t_cpa_s"] >= so["t_risk_s"]:
+                return True
     return False
 
 
