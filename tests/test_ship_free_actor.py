@@ -10,15 +10,18 @@ import torch
 
 from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
 from smasv_mj.agents.policy import PRETRAINED_DIR, PRETRAINED_PATH, Policy, load_policy
-from smasv_mj.agents.ship_free_actor import SHIP_FREE_KEY, main, ship_free_for
+from smasv_mj.agents.ship_free_actor import SHIP_FREE_KEY, WHEN_KEY, main, ship_free_for
 from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 from tests.test_colregs_teacher import (  # noqa: F401 (_one_torch_thread: autouse fixture)
     KEYS,
     SIZES,
     _one_torch_thread,
+    at,
     observation,
 )
 from tests.test_stand_on_gate import ASTERN, FAR_PORT, STBD
+
+ABEAM = at(1.5, 90.0, 0.0, 12.0)  # on the starboard beam, same course and speed: no risk
 
 STATIC_PATH = PRETRAINED_DIR / "sac_env_train.pt"
 STATIC_KEYS = ["target", "lidar", "proximity", "velocity", "rudder"]
@@ -86,6 +89,51 @@ def test_the_static_actor_steers_exactly_where_the_fed_observation_shows_no_ship
     assert both.meta[SHIP_FREE_KEY]["task"] == "env_train"
 
 
+def open_water(obs):
+    """``obs`` with every lidar beam at its full range (the lidar-aware teacher reads an
+    all-zero lidar as every course blocked)."""
+    obs = obs.copy()
+    obs[3:27] = 1.0
+    return obs
+
+
+def test_with_no_threat_the_static_actor_also_steers_beside_ships_at_no_risk(metas):
+    ship_meta, static_meta = metas
+    narrow = Policy(with_static(ship_meta, static_meta))
+    wide = Policy({**with_static(ship_meta, static_meta), WHEN_KEY: "no_threat"})
+    ship, static = Policy(ship_meta), Policy(static_meta)
+    assert wide.ship_free.when == "no_threat" and narrow.ship_free.when == "no_ship"
+    teacher = wide.ship_free.teacher
+    for route_rad in (-0.1, 0.0, 0.2):
+        # A ship at no risk: the narrow switch leaves it to the ship-trained actor, the wide
+        # one to the static actor (fed the same observation: it reads no traffic rows).
+        calm = open_water(observation([ABEAM], route_rad=route_rad))
+        assert not teacher.label(calm[None])[1][0]
+        for p in (narrow, wide, ship):
+            p.reset()
+        assert np.array_equal(narrow(calm), ship(calm))
+        assert np.array_equal(wide(calm), static(static_part(calm)))
+        assert not np.allclose(ship(calm), static(static_part(calm)), atol=1e-3)
+        # A ship to give way to: the teacher acts, so the ship-trained actor steers in both.
+        give_way = open_water(observation([STBD], route_rad=route_rad))
+        assert teacher.label(give_way[None])[1][0]
+        for p in (narrow, wide, ship):
+            p.reset()
+        assert np.array_equal(wide(give_way), ship(give_way))
+        assert np.array_equal(narrow(give_way), ship(give_way))
+        # The reading the Rule 17 layer hands over is the one the switch would make itself.
+        for obs in (calm, give_way, open_water(observation([FAR_PORT], route_rad=route_rad))):
+            wide.reset()
+            wide(obs)
+            assert wide.manoeuvre.acts == bool(teacher.label(obs[None])[1][0])
+            flat = wide.gate(obs)
+            alone = wide.ship_free(flat)
+            told = wide.ship_free(flat, acts=wide.manoeuvre.acts)
+            assert (alone is None) == (told is None)
+            if alone is not None:
+                assert np.array_equal(alone, told)
+
+
 def test_where_no_ship_is_in_sight_it_sails_the_static_policys_track(metas, tmp_path):
     from smasv_mj.evaluation import run_episode
     from smasv_mj.tasks import load
@@ -115,7 +163,10 @@ def test_the_command_writes_the_copy_and_refuses_what_it_cannot_use(tmp_path, ca
     assert entry["obs_keys"] == STATIC_KEYS and entry["source_file"] == "pretrained-static"
     new, old = meta["policy"]["state_dict"], ship_meta["policy"]["state_dict"]
     assert all(torch.equal(new[k], old[k]) for k in old)
-    assert load_policy(out).ship_free is not None
+    assert load_policy(out).ship_free.when == "no_ship" and meta[WHEN_KEY] == "no_ship"
+    wide = tmp_path / "wide.pt"
+    assert main([str(src), "pretrained-static", str(wide), "--when", "no-threat"]) == 0
+    assert load_policy(wide).ship_free.when == "no_threat"
     # A ship-free actor that is itself a composite is refused; so are missing / corrupt files.
     assert main([str(src), str(PRETRAINED_PATH), str(tmp_path / "x.pt")]) == 2
     assert "plain actor" in capsys.readouterr().err
@@ -125,6 +176,15 @@ def test_the_command_writes_the_copy_and_refuses_what_it_cannot_use(tmp_path, ca
     assert main([str(src), str(corrupt), str(tmp_path / "x.pt")]) == 2
     assert "corrupt.pt" in capsys.readouterr().err
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_an_unknown_switch_is_refused_naming_the_file(metas, tmp_path):
+    ship_meta, static_meta = metas
+    path = tmp_path / "policy.pt"
+    save_checked({**with_static(ship_meta, static_meta), WHEN_KEY: "sometimes"}, path)
+    with pytest.raises(CheckpointError, match="ship_free_when must be one of") as err:
+        load_policy(path)
+    assert str(path) in str(err.value)
 
 
 def _nan_weights(static):
@@ -143,6 +203,7 @@ def _nan_weights(static):
         (lambda s: {**s, "obs_keys": [*STATIC_KEYS[:-1], "ships"]}, "lacks"),
         (lambda s: {**s, "stand_on_gate": True}, "carries"),
         (lambda s: {**s, "obs_dim": 54}, "weights do not fit"),
+        (lambda s: {**s, WHEN_KEY: "no_threat"}, "carries"),
     ],
 )
 def test_a_damaged_ship_free_entry_is_refused_naming_the_file(metas, tmp_path, entry, message):

@@ -151,16 +151,17 @@ class Policy:
 
     def __call__(self, obs) -> np.ndarray:
         flat = self.flatten(obs)
-        stand_on = None
+        stand_on = acts = None
         if self.manoeuvre is not None:
             rudder = self.manoeuvre(flat)
             if rudder is not None:
                 return rudder
-            stand_on = self.manoeuvre.stand_on  # the same teacher reading (None: not read)
+            # The same teacher reading (None: not read this step).
+            stand_on, acts = self.manoeuvre.stand_on, self.manoeuvre.acts
         if self.gate is not None:
             flat = self.gate(flat, stand_on=stand_on)
         if self.ship_free is not None:
-            action = self.ship_free(flat)
+            action = self.ship_free(flat, acts=acts)
             if action is not None:
                 return action
         x = torch.from_numpy(flat).reshape(1, -1)

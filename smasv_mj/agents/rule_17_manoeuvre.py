@@ -204,6 +204,7 @@ class Rule17Manoeuvre:
         self._r_prev = 0.0
         self._ship: tuple[float, float] | None = None  # its course (plan frame) and speed
         self.stand_on: bool | None = None  # the last observation's stand-on reading, if read
+        self.acts: bool | None = None  # ... and whether the teacher acts there, if read
 
     # ------------------------------------------------------------------ reading
     def _geometry(self, x: np.ndarray):
@@ -306,12 +307,13 @@ class Rule17Manoeuvre:
                 f"the Rule 17 manoeuvre reads one observation of {self.obs_dim} numbers at a "
                 f"time (it is stateful), got shape {x.shape}"
             )
-        self.stand_on = None
+        self.stand_on = self.acts = None
         if self.phase is None:
-            _, _, stand_on, late = self.teacher.label(x[None])
+            _, acts, stand_on, late = self.teacher.label(x[None])
             # The teacher's stand-on reading of this observation, for the gate behind (it does
-            # not depend on the lidar clearance this teacher has): one reading per step.
-            self.stand_on = bool(stand_on[0])
+            # not depend on the lidar clearance this teacher has), and whether it acts, for a
+            # ship-free actor that steers where it does not: one reading per step.
+            self.stand_on, self.acts = bool(stand_on[0]), bool(acts[0])
             if not late[0]:
                 return None  # the common case: no ship to act for as the stand-on vessel
             g, (_, _, threat, _) = self._geometry(x)

@@ -15,10 +15,18 @@ the ship-trained actor does, and the Rule 17(a)(ii) layer
 (giving way, Rule 17(a)(ii) before the layer takes over) is used wherever a ship is in view; what
 the static one learned, wherever none is.
 
+With ``"ship_free_when": "no_threat"`` the static actor steers in more states: wherever the
+fed observation shows no ship *the Rules ask the own ship to act for*: the COLREGs teacher's
+reading (:class:`~smasv_mj.tasks.colregs_teacher.ColregsTeacher`, lidar-aware as the Rule 17
+layer's) has no threat (risk judged on the route's course with a ship to give way to, or one
+stood on for past Rule 17(a)(ii)). Ships at no risk are then seen by the static actor only as
+lidar returns, and it takes the ship back to the route once the teacher, judging on the route,
+predicts that course clear. The default, ``"no_ship"``, is the narrower switch above.
+
 The switch reads only the observation (no state): the same observation always gets the same
 action, and the no-target twin the COLREG battery measures manoeuvres against is the static
-actor's track. ``python -m smasv_mj.agents.ship_free_actor IN STATIC OUT`` writes a copy of
-policy file IN with STATIC's actor as its ship-free actor.
+actor's track. ``python -m smasv_mj.agents.ship_free_actor IN STATIC OUT [--when no-threat]``
+writes a copy of policy file IN with STATIC's actor as its ship-free actor.
 """
 
 from __future__ import annotations
@@ -34,21 +42,28 @@ from smasv_mj.cli import command_line
 
 SHIP_FREE_KEY = "ship_free_policy"
 """Policy-file key: the metadata of the policy that steers where the actor is fed no ship."""
-_NESTED_KEYS = ("stand_on_gate", "rule_17_manoeuvre", SHIP_FREE_KEY)
+WHEN_KEY = "ship_free_when"
+"""Policy-file key: where the ship-free actor steers, one of :data:`WHEN`."""
+WHEN = ("no_ship", "no_threat")
+"""No ship in the fed observation (the default); or no ship the teacher acts for."""
+_NESTED_KEYS = ("stand_on_gate", "rule_17_manoeuvre", SHIP_FREE_KEY, WHEN_KEY)
 """Entries a ship-free policy may not carry itself: it sees no ship, so nothing to gate."""
 
 
 class ShipFreeActor:
     """``actor(flat) -> action or None``: the static policy's action where ``flat`` (the
-    observation the ship-trained actor would be fed, in ``keys`` order) shows no ship, else
-    None.
+    observation the ship-trained actor would be fed, in ``keys`` order) shows no ship (with
+    ``when="no_threat"``: no ship the teacher acts for), else None.
 
     Raises:
-        ValueError: ``keys`` has no ``traffic`` entry, or the static policy reads an entry
-            ``keys`` lacks.
+        ValueError: ``keys`` has no ``traffic`` entry, the static policy reads an entry
+            ``keys`` lacks, or ``when`` is not one of :data:`WHEN`.
     """
 
-    def __init__(self, policy, keys: Sequence[str], sizes: Sequence[int]):
+    def __init__(self, policy, keys: Sequence[str], sizes: Sequence[int], when: str = "no_ship"):
+        if when not in WHEN:
+            raise ValueError(f"{WHEN_KEY} must be one of {list(WHEN)}, got {when!r}")
+        self.when = when
         from smasv_mj.agents.stand_on_gate import checked_layout
         from smasv_mj.tasks.navigation import TRAFFIC_FEATURES, TRAFFIC_SLOTS_OBSERVED
 
@@ -79,14 +94,29 @@ class ShipFreeActor:
             )
         start = offsets["traffic"][0]
         self._present = start + TRAFFIC_FEATURES * np.arange(TRAFFIC_SLOTS_OBSERVED)
+        self.teacher = None
+        if when == "no_threat":
+            from smasv_mj.agents.rule_17_manoeuvre import OBSTACLE_CLEARANCE_M
+            from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+
+            self.teacher = ColregsTeacher(
+                keys, sizes, rules_13d_17b=True, obstacle_clearance_m=OBSTACLE_CLEARANCE_M
+            )
 
     def sees_ship(self, flat: np.ndarray) -> bool:
         """True where some traffic row of ``flat`` is present (its first feature > 0.5)."""
         return bool((flat[self._present] > 0.5).any())
 
-    def __call__(self, flat: np.ndarray) -> np.ndarray | None:
+    def __call__(self, flat: np.ndarray, acts: bool | None = None) -> np.ndarray | None:
+        """``acts``: whether the teacher acts on this observation, where the caller has read
+        it already (the Rule 17 layer reads it each step); else it is read here if needed."""
         if self.sees_ship(flat):
-            return None
+            if self.teacher is None:
+                return None
+            if acts is None:
+                acts = bool(self.teacher.label(np.asarray(flat, np.float64)[None])[1][0])
+            if acts:
+                return None
         return self.policy(flat[self._index])
 
 
@@ -117,8 +147,11 @@ def ship_free_for(meta: dict, where: str = "policy file") -> ShipFreeActor | Non
     keys, sizes = meta.get("obs_keys"), meta.get(SIZES_KEY)
     if not keys or not sizes:
         raise ValueError(f"{where}: {SHIP_FREE_KEY} is set but obs_keys / {SIZES_KEY} are missing")
+    when = meta.get(WHEN_KEY, "no_ship")
+    if when not in WHEN:
+        raise ValueError(f"{where}: {WHEN_KEY} must be one of {list(WHEN)}, got {when!r}")
     try:
-        return ShipFreeActor(Policy(entry), keys, sizes)
+        return ShipFreeActor(Policy(entry), keys, sizes, when=when)
     except (RuntimeError, KeyError, TypeError) as exc:  # load_state_dict: weights do not fit
         detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
         raise ValueError(f"{where}: {SHIP_FREE_KEY}: the weights do not fit: {detail}") from None
@@ -146,6 +179,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         "static", help="the policy that steers where no ship is seen (e.g. pretrained-static)"
     )
     ap.add_argument("out", type=Path, help="where to write the copy")
+    ap.add_argument(
+        "--when",
+        choices=[w.replace("_", "-") for w in WHEN],
+        default="no-ship",
+        help="where STATIC steers: no ship in sight (default), or no ship the COLREGs teacher "
+        "acts for",
+    )
     args = ap.parse_args(argv)
     try:
         src = resolve_policy_path(args.source)
@@ -163,6 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     entry["source_file"] = str(args.static)
     out = {k: v for k, v in meta.items() if k != DIGEST_KEY}
     out[SHIP_FREE_KEY] = entry
+    out[WHEN_KEY] = args.when.replace("-", "_")
     try:
         ship_free_for(out, str(src))
     except ValueError as exc:
@@ -170,7 +211,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
     save_checked(out, args.out)
-    print(f"wrote {args.out}: {src}, with {args.static}'s actor where no ship is seen")
+    where = "no ship is seen" if out[WHEN_KEY] == "no_ship" else "the teacher reads no threat"
+    print(f"wrote {args.out}: {src}, with {args.static}'s actor where {where}")
     return 0
 
 

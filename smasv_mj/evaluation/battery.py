@@ -383,6 +383,10 @@ def summarise(episodes: list[dict], by: str | None) -> dict:
             "compliance_mean": float(np.mean(comp)) if comp else None,
             "stand_on_encounters": len(so),
             "stand_on_held_share": _rate([s["held"] for s in so]),
+            # From the moment risk appeared (counterfactual.stand_on_hold): absent in older files.
+            "stand_on_held_since_risk_share": _rate(
+                [s["held_since_risk"] for s in so if "held_since_risk" in s]
+            ),
             "stand_on_deviation_median_deg": _pct([s["max_deviation_deg"] for s in so], 50),
             "stand_on_only_encounters": len(alone),
             "stand_on_only_held_share": _rate([s["held"] for s in alone]),
@@ -421,9 +425,10 @@ def report_markdown(res: dict) -> str:
         "| {g} | episodes | encounters | collision | arrived | CPA median, nm | CPA p10, nm "
         "| CPA >= 0.5 nm | 1st manoeuvre stbd / port / none | 1st at, min | range then, nm "
         "| stbd first after risk, per encounter (n) "
-        "| compliance | stand-on held (n) | held, no give-way duty too (n) | stand-on dev., deg |"
+        "| compliance | stand-on held (n) | held, no give-way duty too (n) | held since risk "
+        "| stand-on dev., deg |"
     )
-    sep = "|---" * 16 + "|"
+    sep = "|---" * 17 + "|"
 
     def rows(table):
         for key, a in table.items():
@@ -450,6 +455,7 @@ def report_markdown(res: dict) -> str:
                 f"{pc(a['first_port_share'])} / {pc(a['first_none_share'])} | "
                 f"{mins(a['first_time_median_s'])} | {nm(a['first_range_median_m'])} | "
                 f"{after} | {f2(a['compliance_mean'])} | {so} | {so_only} | "
+                f"{pc(a.get('stand_on_held_since_risk_share'))} | "
                 f"{'–' if dev is None else f'{dev:.1f}'} |"
             )
 
@@ -468,7 +474,10 @@ def report_markdown(res: dict) -> str:
         "deviation stayed within the threshold until "
         'action was permitted (range <= 1 nm or TCPA <= 4 min); "no give-way duty too": '
         "over the stand-on encounters during which the own ship did not also have to keep out "
-        "of the way of another target (Rule 17(a)(i) and Rules 13-16 then pull apart).",
+        "of the way of another target (Rule 17(a)(i) and Rules 13-16 then pull apart); "
+        '"held since risk": the change of that deviation from the moment risk with that ship '
+        "appeared stayed within the threshold (an earlier alteration for another ship left "
+        "out).",
         "",
         "## Per episode type",
         "",

@@ -23,6 +23,10 @@ compare the own ship's headings at equal times:
   sample after risk appears where range <= ``r_stand_on_act_m`` (1 nm) or TCPA <=
   ``t_stand_on_act_s`` (4 min), the same moment :func:`smasv_mj.colregs.score_encounter`
   permits action from. *Held* means ``|dev|`` stayed within the manoeuvre threshold.
+  *Held since risk* (``held_since_risk``) reads the same window from the moment risk with
+  that ship appeared, as the change of ``dev`` since then: Rule 17(a)(i) binds from then on,
+  and an own ship still off its twin's track after giving way to another ship earlier keeps
+  the course it has. Both are reported; ``held`` is the stricter.
   A stand-on encounter is *conflicting* (``with_give_way_duty``) when the own ship also had
   to keep out of the way of another target during it (that target's encounter has the
   give-way role, risk with it began before this one's action became permitted and its CPA
@@ -120,6 +124,10 @@ class StandOnHold:
     max_deviation_rad: float  # largest |dev| before then
     max_speed_change: float  # largest |u / u_twin - 1| before then
     held: bool  # max_deviation_rad <= the manoeuvre threshold
+    # From the moment risk appeared: the largest change of dev since then (the course the own
+    # ship had when the stand-on situation began, whatever it did before for other ships).
+    max_deviation_since_risk_rad: float = 0.0
+    held_since_risk: bool = True
 
     def as_dict(self) -> dict:
         return {
@@ -129,6 +137,8 @@ class StandOnHold:
             "max_deviation_deg": math.degrees(self.max_deviation_rad),
             "max_speed_change": self.max_speed_change,
             "held": self.held,
+            "max_deviation_since_risk_deg": math.degrees(self.max_deviation_since_risk_rad),
+            "held_since_risk": self.held_since_risk,
         }
 
 
@@ -175,6 +185,10 @@ def stand_on_hold(
     u = rec.ships[OWN_SHIP][:n, 3]
     u0 = np.maximum(free.ships[OWN_SHIP][:n, 3], 1e-9)
     max_du = float(np.abs(u[before] / u0[before] - 1.0).max()) if end > 0 else 0.0
+    since = 0.0
+    if k_risk is not None and end > k_risk:
+        change = (dev[k_risk:end] - dev[k_risk] + math.pi) % (2.0 * math.pi) - math.pi
+        since = float(np.abs(change).max())
     return StandOnHold(
         target,
         None if k_risk is None else float(t[k_risk]),
@@ -182,6 +196,8 @@ def stand_on_hold(
         max_dev,
         max_du,
         max_dev <= threshold_rad,
+        since,
+        since <= threshold_rad,
     )
 
 
