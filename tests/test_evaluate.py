@@ -172,6 +172,41 @@ def test_stand_on_hold_measures_the_deviation_before_action_is_permitted():
     assert np.degrees(so_late.max_deviation_rad) < 1.0
 
 
+def test_held_since_risk_leaves_out_an_alteration_made_before_the_stand_on_situation_began():
+    """Own ship turns 40 deg to starboard in its first 2 min (for nothing the reading sees)
+    and then keeps its course; a ship crossing from port meets its new track at 25 min. Risk
+    appears minutes after the turn: the strict reading (against the twin from the start) says
+    not held, the reading since risk says held. A turn after risk fails both."""
+    from smasv_mj.evaluation.encounters import encounter_with
+
+    t = np.arange(0.0, 2400.0, 10.0)
+
+    def crossing_onto(own):
+        k = int(np.searchsorted(t, 1500.0))
+        chi = own[k, 2] + np.pi / 2
+        tgt = np.zeros((len(t), 4))
+        tgt[:, 0] = own[k, 0] + 6.0 * (t - 1500.0) * np.cos(chi)
+        tgt[:, 1] = own[k, 1] + 6.0 * (t - 1500.0) * np.sin(chi)
+        tgt[:, 2], tgt[:, 3] = chi, 6.0
+        return tgt
+
+    free = _Rec(t, _sail(t, np.zeros_like(t)))
+    own = _sail(t, np.clip(t / 120.0, 0.0, 1.0) * np.radians(40.0))
+    rec = _Rec(t, own, crossing_onto(own))
+    assert encounter_with(rec, "ts01").encounter == "crossing_stand_on"
+    so = stand_on_hold(rec, free, "ts01")
+    assert so.t_risk_s > 300.0  # well after the turn
+    assert not so.held and np.degrees(so.max_deviation_rad) > 39.0
+    assert so.held_since_risk and np.degrees(so.max_deviation_since_risk_rad) < 0.5
+    assert so.as_dict()["held_since_risk"] is True
+    # The same turn made after risk appeared (from 15 min): not held on either reading.
+    psi = np.clip((t - 900.0) / 120.0, 0.0, 1.0) * np.radians(40.0)
+    late_own = _sail(t, psi)
+    late = stand_on_hold(_Rec(t, late_own, crossing_onto(_sail(t, np.zeros_like(t)))), free, "ts01")
+    assert late.t_risk_s is not None and late.t_risk_s < 900.0
+    assert not late.held and not late.held_since_risk
+
+
 def test_a_stand_on_encounter_during_a_give_way_duty_is_marked_conflicting():
     from smasv_mj.evaluation.counterfactual import give_way_duty_during
 
