@@ -30,7 +30,8 @@ STATIC_KEYS = ["target", "lidar", "proximity", "velocity", "rudder"]
 @pytest.fixture(scope="module")
 def metas():
     """(the shipped traffic-trained file without a ship-free actor, the static policy's)."""
-    ship = {k: v for k, v in load_policy_file(PRETRAINED_PATH).items() if k != SHIP_FREE_KEY}
+    shipped = load_policy_file(PRETRAINED_PATH)
+    ship = {k: v for k, v in shipped.items() if k not in (SHIP_FREE_KEY, WHEN_KEY)}
     return ship, load_policy_file(STATIC_PATH)
 
 

@@ -78,7 +78,8 @@ def test_gate_refuses_an_observation_it_cannot_read():
 def pretrained_meta():
     """The shipped policy's actor without its gate and its Rule 17 layer (the shipped file
     carries both, and a ship-free actor: left out too, so the actor alone steers)."""
-    meta = {k: v for k, v in load_policy_file(PRETRAINED_PATH).items() if k != "ship_free_policy"}
+    drop = ("ship_free_policy", "ship_free_when")
+    meta = {k: v for k, v in load_policy_file(PRETRAINED_PATH).items() if k not in drop}
     return {**meta, "stand_on_gate": False, "rule_17_manoeuvre": False}
 
 

@@ -2,7 +2,7 @@
 
 Fine-tuned with traffic, the shipped actors lost some of what they knew among the charted and
 unknown obstacles alone: ``pretrained-static`` reaches 98 % of ``env_train``'s 100 held-out
-episodes, every actor trained on from it with ships 93-94 %. Those states, with no ship in view,
+episodes, the actors fine-tuned from it with ships 93-95 %. Those states, with no ship in view,
 are the ones the static actor was trained on and the ship-trained actor was trained away from.
 A policy file with a ``"ship_free_policy"`` entry (a whole policy file's metadata: the static
 actor, its ``obs_keys`` a subset of the file's) is two actors and a switch in front of them: in
