@@ -21,7 +21,11 @@ reading (:class:`~smasv_mj.tasks.colregs_teacher.ColregsTeacher`, lidar-aware as
 layer's) has no threat (risk judged on the route's course with a ship to give way to, or one
 stood on for past Rule 17(a)(ii)). Ships at no risk are then seen by the static actor only as
 lidar returns, and it takes the ship back to the route once the teacher, judging on the route,
-predicts that course clear. The default, ``"no_ship"``, is the narrower switch above.
+predicts that course clear. The default, ``"no_ship"``, is the narrower switch above. Why the
+wider one: with the narrower, every ``env_train_traffic`` collision on an exploration stream was
+with an unknown obstacle or land while a ship the teacher did not act for was in view, in
+episodes whose no-ship twin (the static actor alone) arrives; the shipped ``pretrained`` carries
+the wider switch (docs/selection_rule17f.md).
 
 The switch reads only the observation (no state): the same observation always gets the same
 action, and the no-target twin the COLREG battery measures manoeuvres against is the static
