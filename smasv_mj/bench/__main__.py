@@ -17,6 +17,7 @@ BENCHMARKS = {
     "render": "episode renderer frames/s at 640x480",
     "collect": "learner updates/s with parallel experience collectors vs without",
     "solve": "wall time and episodes until 95 % validation success, default vs candidates",
+    "policy": "cost per call of a policy file's rule layers vs its actor alone",
 }
 
 
