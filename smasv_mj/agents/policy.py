@@ -128,14 +128,14 @@ class Policy:
         sizes = getattr(getattr(env, "unwrapped", env), "observation_sizes", None)
         if self.obs_keys is None or keys is None or sizes is None or list(keys) == self.obs_keys:
             return self
-        offsets, pos = {}, 0
-        for k, n in zip(keys, sizes, strict=True):
-            offsets[k] = (pos, n)
-            pos += n
-        missing = [k for k in self.obs_keys if k not in offsets]
-        if missing:
-            raise KeyError(f"observation lacks key(s) {missing}; policy expects {self.obs_keys}")
-        index = np.concatenate([np.arange(offsets[k][0], sum(offsets[k])) for k in self.obs_keys])
+        from smasv_mj.agents.stand_on_gate import entry_index
+
+        try:
+            index = entry_index(keys, sizes, self.obs_keys)
+        except KeyError as exc:
+            raise KeyError(
+                f"observation lacks key(s) {exc.args[0]}; policy expects {self.obs_keys}"
+            ) from None
         policy = self
 
         class _Adapted:

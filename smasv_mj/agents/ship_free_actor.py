@@ -68,36 +68,33 @@ class ShipFreeActor:
         if when not in WHEN:
             raise ValueError(f"{WHEN_KEY} must be one of {list(WHEN)}, got {when!r}")
         self.when = when
-        from smasv_mj.agents.stand_on_gate import checked_layout
+        from smasv_mj.agents.stand_on_gate import checked_layout, entry_index
         from smasv_mj.tasks.navigation import TRAFFIC_FEATURES, TRAFFIC_SLOTS_OBSERVED
 
         keys, sizes = checked_layout(keys, sizes, ("traffic",), "the ship-free actor")
-        offsets, pos = {}, 0
-        for k, n in zip(keys, sizes, strict=True):
-            offsets[k] = (pos, n)
-            pos += n
-        if offsets["traffic"][1] != TRAFFIC_SLOTS_OBSERVED * TRAFFIC_FEATURES:
+        traffic = entry_index(keys, sizes, ["traffic"])
+        if traffic.size != TRAFFIC_SLOTS_OBSERVED * TRAFFIC_FEATURES:
             raise ValueError(
-                f"the traffic entry has {offsets['traffic'][1]} numbers, expected "
+                f"the traffic entry has {traffic.size} numbers, expected "
                 f"{TRAFFIC_SLOTS_OBSERVED} x {TRAFFIC_FEATURES}"
             )
+        self._present = traffic[::TRAFFIC_FEATURES]  # each row's first feature: present
         wanted = policy.obs_keys
         if wanted is None:
             raise ValueError("the ship-free policy records no obs_keys")
-        missing = [k for k in wanted if k not in offsets]
-        if missing:
+        try:
+            self._index = entry_index(keys, sizes, wanted)
+        except KeyError as exc:
             raise ValueError(
-                f"the ship-free policy reads {missing}, which the file's observation {keys} lacks"
-            )
+                f"the ship-free policy reads {exc.args[0]}, which the file's observation "
+                f"{keys} lacks"
+            ) from None
         self.policy = policy
-        self._index = np.concatenate([np.arange(offsets[k][0], sum(offsets[k])) for k in wanted])
         if self._index.size != policy.obs_dim:
             raise ValueError(
                 f"the ship-free policy's entries {wanted} give {self._index.size} numbers in "
                 f"this layout, it expects {policy.obs_dim}"
             )
-        start = offsets["traffic"][0]
-        self._present = start + TRAFFIC_FEATURES * np.arange(TRAFFIC_SLOTS_OBSERVED)
         self.teacher = None
         if when == "no_threat":
             from smasv_mj.agents.rule_17_manoeuvre import OBSTACLE_CLEARANCE_M

@@ -62,6 +62,24 @@ def checked_layout(keys, sizes, required, what: str) -> tuple[list[str], list[in
     return keys, sizes
 
 
+def entry_index(keys: Sequence[str], sizes: Sequence[int], wanted: Sequence[str]) -> np.ndarray:
+    """The positions in a flat observation laid out as ``keys`` / ``sizes`` of the entries
+    ``wanted``, in that order (what a policy that reads fewer entries is fed).
+
+    Raises:
+        KeyError: some of ``wanted`` are not in ``keys`` (the message lists them).
+    """
+    offsets, pos = {}, 0
+    for k, n in zip(keys, sizes, strict=True):
+        offsets[k] = (pos, int(n))
+        pos += int(n)
+    missing = [k for k in wanted if k not in offsets]
+    if missing:
+        raise KeyError(missing)
+    parts = [np.arange(offsets[k][0], sum(offsets[k])) for k in wanted]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+
+
 class StandOnGate:
     """``gate(obs) -> obs'``: a flat observation (or an (N, obs_dim) batch) with the observed
     ships left out where the own ship stands on (module docstring), unchanged elsewhere.

@@ -70,14 +70,17 @@ def record(policy, task: str, episodes: int, seed: int, max_steps: int):
     """``(observations (n, obs_dim), kinds (n,))`` of ``episodes`` episodes of ``task`` sailed
     by ``policy`` (at most ``max_steps`` each); the kinds of :data:`KINDS`."""
     import smasv_mj
+    from smasv_mj.agents.rule_17_manoeuvre import OBSTACLE_CLEARANCE_M
     from smasv_mj.evaluation import run_episode
     from smasv_mj.tasks.colregs_teacher import ColregsTeacher
-    from smasv_mj.tasks.navigation import TRAFFIC_FEATURES, TRAFFIC_SLOTS_OBSERVED
 
-    keys, sizes = policy.obs_keys, [int(n) for n in policy.meta["obs_sizes"]]
-    start = sum(sizes[: keys.index("traffic")])
-    present = start + TRAFFIC_FEATURES * np.arange(TRAFFIC_SLOTS_OBSERVED)
-    teacher = ColregsTeacher(keys, sizes, rules_13d_17b=True)
+    # The reading the layer and the switch act on (lidar-aware, Rule 13(d) / 17(b)).
+    teacher = ColregsTeacher(
+        policy.obs_keys,
+        policy.meta["obs_sizes"],
+        rules_13d_17b=True,
+        obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
+    )
     obs, kinds = [], []
     for i in range(episodes):
         env = smasv_mj.load(task, seed=seed + i)
@@ -85,12 +88,12 @@ def record(policy, task: str, episodes: int, seed: int, max_steps: int):
         def ctl(ob):
             flat = policy.flatten(ob)
             action = policy(ob)
-            _, acts, stand_on, _ = teacher.label(np.asarray(flat, np.float64)[None])
-            rows = flat[present] > 0.5
+            x = np.asarray(flat, np.float64)[None]
+            _, acts, stand_on, _ = teacher.label(x)
             layer = getattr(policy, "manoeuvre", None)
             if layer is not None and layer.phase is not None:
                 kind = "layer steering"
-            elif not rows.any():
+            elif not teacher.reading(x)[0]["present"].any():
                 kind = "no ship"
             elif stand_on[0]:
                 kind = "stood on"

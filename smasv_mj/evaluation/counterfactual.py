@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smasv_mj.tasks.world import OWN_SHIP
-from smasv_mj.units import deg_to_rad
+from smasv_mj.units import deg_to_rad, wrap_to_pi
 
 MANOEUVRE_THRESHOLD_RAD = deg_to_rad(5.0)
 """|heading with targets - heading without| that counts as a manoeuvre: 5 deg."""
@@ -68,7 +68,7 @@ def heading_deviation(rec, free) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("the two records are not sampled at the same times")
     psi = rec.ships[OWN_SHIP][:n, 2]
     psi0 = free.ships[OWN_SHIP][:n, 2]
-    dev = (psi - psi0 + math.pi) % (2.0 * math.pi) - math.pi
+    dev = wrap_to_pi(psi - psi0)
     return rec.t_s[:n], dev
 
 
@@ -187,7 +187,7 @@ def stand_on_hold(
     max_du = float(np.abs(u[before] / u0[before] - 1.0).max()) if end > 0 else 0.0
     since = 0.0
     if k_risk is not None and end > k_risk:
-        change = (dev[k_risk:end] - dev[k_risk] + math.pi) % (2.0 * math.pi) - math.pi
+        change = wrap_to_pi(dev[k_risk:end] - dev[k_risk])
         since = float(np.abs(change).max())
     return StandOnHold(
         target,
@@ -212,7 +212,7 @@ def manoeuvre_after(rec, free, t_from_s: float, threshold_rad: float = MANOEUVRE
     k0 = int(np.searchsorted(t, t_from_s - 1e-9))
     if k0 >= len(t):
         return {"t_s": None, "side": "none"}
-    change = (dev[k0:] - dev[k0] + math.pi) % (2.0 * math.pi) - math.pi
+    change = wrap_to_pi(dev[k0:] - dev[k0])
     big = np.flatnonzero(np.abs(change) > threshold_rad)
     if big.size == 0:
         return {"t_s": None, "side": "none"}
