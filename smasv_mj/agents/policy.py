@@ -53,7 +53,9 @@ class Policy:
     the mapping's own order (what ``dm_control.rl.control.flatten_observation`` does).
     """
 
-    def __init__(self, meta: dict[str, Any], gate=None, manoeuvre=None, ship_free=None):
+    def __init__(
+        self, meta: dict[str, Any], gate=None, manoeuvre=None, ship_free=None, open_water=None
+    ):
         p = meta["policy"]
         kind = p["kind"]
         if kind not in _ACTORS:
@@ -89,20 +91,31 @@ class Policy:
         # Where the actor would be fed no ship, the static-obstacle actor steers
         # (agents.ship_free_actor).
         self.ship_free = ship_free if ship_free is not None else ship_free_for(meta)
+        from smasv_mj.agents.open_water import open_water_for
+
+        # Where that actor would steer and the lidar sees nothing in radar range, the
+        # track-keeping autopilot steers (agents.open_water).
+        self.open_water = open_water if open_water is not None else open_water_for(meta)
 
     def reset(self) -> None:
-        """Start of an episode: forget any Rule 17 manoeuvre under way (no-op without one)."""
+        """Start of an episode: forget any Rule 17 manoeuvre under way and how long the water
+        has been open (no-op without those layers)."""
         if self.manoeuvre is not None:
             self.manoeuvre.reset()
+        if self.open_water is not None:
+            self.open_water.reset()
 
     def fresh(self) -> Policy:
-        """This policy for another ship: the same actor, a Rule 17 layer with no state."""
-        if self.manoeuvre is None:
+        """This policy for another ship: the same actors, stateful layers with no state."""
+        if self.manoeuvre is None and self.open_water is None:
             return self
         import copy
 
         other = copy.copy(self)
-        other.manoeuvre = self.manoeuvre.fresh()
+        if self.manoeuvre is not None:
+            other.manoeuvre = self.manoeuvre.fresh()
+        if self.open_water is not None:
+            other.open_water = self.open_water.fresh()
         return other
 
     def flatten(self, obs) -> np.ndarray:
@@ -152,6 +165,8 @@ class Policy:
     def __call__(self, obs) -> np.ndarray:
         flat = self.flatten(obs)
         stand_on = acts = None
+        if self.open_water is not None:
+            self.open_water.update(flat)  # every step, whoever steers
         if self.manoeuvre is not None:
             rudder = self.manoeuvre(flat)
             if rudder is not None:
@@ -161,7 +176,14 @@ class Policy:
         if self.gate is not None:
             flat = self.gate(flat, stand_on=stand_on)
         if self.ship_free is not None:
-            action = self.ship_free(flat, acts=acts)
+            if self.ship_free.steers(flat, acts):
+                if self.open_water is not None:
+                    action = self.open_water(flat)
+                    if action is not None:
+                        return action
+                return self.ship_free.act(flat)
+        elif self.open_water is not None and not self.open_water.sees_ship(flat):
+            action = self.open_water(flat)
             if action is not None:
                 return action
         x = torch.from_numpy(flat).reshape(1, -1)
@@ -226,18 +248,22 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
     """
     path = resolve_policy_path(source)
     meta = load_policy_file(path)
+    from smasv_mj.agents.open_water import open_water_for
     from smasv_mj.agents.rule_17_manoeuvre import manoeuvre_for
     from smasv_mj.agents.ship_free_actor import ship_free_for
     from smasv_mj.agents.stand_on_gate import gate_for
 
-    try:  # a damaged gate, manoeuvre or ship-free entry: an error naming the file
+    try:  # a damaged gate, manoeuvre, ship-free or autopilot entry: an error naming the file
         gate = gate_for(meta, str(path))
         manoeuvre = manoeuvre_for(meta, str(path))
         ship_free = ship_free_for(meta, str(path))
+        open_water = open_water_for(meta, str(path))
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     try:
-        return Policy(meta, gate=gate, manoeuvre=manoeuvre, ship_free=ship_free)
+        return Policy(
+            meta, gate=gate, manoeuvre=manoeuvre, ship_free=ship_free, open_water=open_water
+        )
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
         # load_state_dict: missing or misshapen weights for the recorded actor.
         detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__

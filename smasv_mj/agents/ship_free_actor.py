@@ -50,7 +50,13 @@ WHEN_KEY = "ship_free_when"
 """Policy-file key: where the ship-free actor steers, one of :data:`WHEN`."""
 WHEN = ("no_ship", "no_threat")
 """No ship in the fed observation (the default); or no ship the teacher acts for."""
-_NESTED_KEYS = ("stand_on_gate", "rule_17_manoeuvre", SHIP_FREE_KEY, WHEN_KEY)
+_NESTED_KEYS = (
+    "stand_on_gate",
+    "rule_17_manoeuvre",
+    SHIP_FREE_KEY,
+    WHEN_KEY,
+    "open_water_autopilot",
+)
 """Entries a ship-free policy may not carry itself: it sees no ship, so nothing to gate."""
 
 
@@ -108,17 +114,25 @@ class ShipFreeActor:
         """True where some traffic row of ``flat`` is present (its first feature > 0.5)."""
         return bool((flat[self._present] > 0.5).any())
 
-    def __call__(self, flat: np.ndarray, acts: bool | None = None) -> np.ndarray | None:
-        """``acts``: whether the teacher acts on this observation, where the caller has read
-        it already (the Rule 17 layer reads it each step); else it is read here if needed."""
-        if self.sees_ship(flat):
-            if self.teacher is None:
-                return None
-            if acts is None:
-                acts = bool(self.teacher.label(np.asarray(flat, np.float64)[None])[1][0])
-            if acts:
-                return None
+    def steers(self, flat: np.ndarray, acts: bool | None = None) -> bool:
+        """Whether the static actor steers on ``flat`` (the switch of the module docstring).
+        ``acts``: whether the teacher acts on this observation, where the caller has read it
+        already (the Rule 17 layer reads it each step); else it is read here if needed."""
+        if not self.sees_ship(flat):
+            return True
+        if self.teacher is None:
+            return False
+        if acts is None:
+            acts = bool(self.teacher.label(np.asarray(flat, np.float64)[None])[1][0])
+        return not acts
+
+    def act(self, flat: np.ndarray) -> np.ndarray:
+        """The static actor's action on ``flat``, fed the entries it knows."""
         return self.policy(flat[self._index])
+
+    def __call__(self, flat: np.ndarray, acts: bool | None = None) -> np.ndarray | None:
+        """The static actor's action where it :meth:`steers`, else None."""
+        return self.act(flat) if self.steers(flat, acts) else None
 
 
 def ship_free_for(meta: dict, where: str = "policy file") -> ShipFreeActor | None:

@@ -319,7 +319,7 @@ class ColregsTeacher:
         out = np.array(np.atleast_2d(obs), dtype=np.float64)
         g = self._geometry(out)
         lidar = out[:, self._slice["lidar"]]
-        hit = self._ship_returns(lidar, g)
+        hit = self.ship_returns(lidar, g)
         lidar[hit] = 1.0
         out[:, self._slice["lidar"]] = lidar
         if "proximity" in self._slice:
@@ -330,10 +330,11 @@ class ColregsTeacher:
         out[:, self._slice["traffic"]] = 0.0
         return out
 
-    def _ship_returns(self, lidar: np.ndarray, g: dict[str, np.ndarray]) -> np.ndarray:
+    def ship_returns(self, lidar: np.ndarray, g: dict[str, np.ndarray], extent: float = 1.0):
         """``(n, beams)`` bool: the beams of ``lidar`` (ranges / radar radius) that return from
-        an observed ship of ``g`` (the ray passes within half a ship length of its position
-        and its range ends there)."""
+        an observed ship of ``g`` (:meth:`reading`'s geometry): the ray passes within half a
+        ship length of its position and its range ends there; ``extent`` scales that half
+        length (a ray grazing a hull's end passes just beyond it)."""
         from smasv_mj.scene.hull import BEAM_SPACING_RAD, N_BEAMS
 
         theta = np.arange(N_BEAMS) * BEAM_SPACING_RAD  # clockwise from the bow
@@ -341,7 +342,7 @@ class ColregsTeacher:
         px, py = g["px"][:, :, None], g["py"][:, :, None]  # (n, slots, 1)
         along = px * ux + py * uy
         across = np.abs(-px * uy + py * ux)
-        half = 0.5 * self.length_m
+        half = 0.5 * self.length_m * float(extent)
         r = lidar * self.radar_m
         return (
             g["present"][:, :, None]
@@ -358,7 +359,7 @@ class ColregsTeacher:
         from smasv_mj.scene.hull import BEAM_SPACING_RAD, N_BEAMS
 
         lidar = np.array(obs[:, self._slice["lidar"]], dtype=np.float64)
-        lidar[self._ship_returns(lidar, g)] = 1.0
+        lidar[self.ship_returns(lidar, g)] = 1.0
         r = lidar * self.radar_m  # (m, beams)
         theta = _wrap_pi(np.arange(N_BEAMS) * BEAM_SPACING_RAD)[None, None, :]
         to = _wrap_pi(desired)[:, :, None]
