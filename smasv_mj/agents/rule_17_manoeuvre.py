@@ -53,6 +53,20 @@ distance (handing back at the first such ship made the layer and the policy take
 step, on an exploration battery), when the lidar sees the bow sector blocked closer than
 :data:`OBSTACLE_CLEARANCE_M`, or after :data:`MAX_MANOEUVRE_S`.
 
+**The give-way plan** (``give_way_plan``, policy-file key ``"give_way_plan": true``; off by
+default): the same plan and hold for a ship the own ship must keep out of the way of in a
+head-on or crossing situation (Rules 14-16), taken where the learned turn falls short
+(:meth:`Rule17Manoeuvre.falls_short`): the teacher acts for that ship, it is within
+:data:`GIVE_WAY_PLAN_RANGE_M` (2 nm), and the present heading, the turn under way eased off, is
+predicted to pass some ship under the safe distance. Always to starboard, alterations from 30
+deg (readily apparent, Rule 8(b)) to 180 (:data:`GIVE_WAY_ALTERATIONS_RAD`; the teacher the
+actors were trained towards stops at 90, which does not get astern of a faster ship crossing
+from near the beam). On the repository's crossing from 110 deg (a 20 kn ship, CPA in 12 min)
+the learned turn alone passes at 434 m; planned, at 1,075 m. Where the teacher's Rule 13(d)
+reading holds that ship as overtaking (``overtaken_hold = "beam"``) the teacher does not act
+as give-way, and the plan is never asked for: the two go together
+(:data:`smasv_mj.tasks.colregs_teacher.OVERTAKEN_HOLDS`).
+
 It is stateful: one instance per ship and episode (:meth:`Rule17Manoeuvre.reset` at the start
 of each, :meth:`fresh` for another ship). A policy file with ``"rule_17_manoeuvre": true``
 applies it in :class:`smasv_mj.agents.policy.Policy` (``policy.reset()`` between episodes:
@@ -69,10 +83,13 @@ import numpy as np
 
 from smasv_mj.colregs import SAFE_DISTANCE_M
 from smasv_mj.tasks.config import TaskConfig
-from smasv_mj.units import deg_to_rad, wrap_to_pi
+from smasv_mj.units import NAUTICAL_MILE_M, deg_to_rad, wrap_to_pi
 
 MANOEUVRE_KEY = "rule_17_manoeuvre"
 """Policy-file key: true when the file's policy acts through this layer."""
+GIVE_WAY_PLAN_KEY = "give_way_plan"
+"""Policy-file key: true when the layer also plans the give-way turn where the learned one falls
+short (module docstring)."""
 REQUIRED_KEYS = ("target", "velocity", "lidar", "traffic")
 TURN_RATE_RAD_S = deg_to_rad(1.12)
 """Steady yaw rate of the paper hull at 12 kn with the rudder at 20 deg (the action's limit)."""
@@ -96,6 +113,10 @@ CLEAR_FACTOR = 1.3
 """Resume the route once it is predicted to pass at this times the safe distance (the
 teacher's ``clear_factor``)."""
 RESUMED_DEG = 15.0
+GIVE_WAY_ALTERATIONS_RAD = ALTERATIONS_RAD[ALTERATIONS_RAD >= deg_to_rad(30.0) - 1e-9]
+"""The give-way plan's candidate alterations: 30 deg (readily apparent, Rule 8(b)) to 180."""
+GIVE_WAY_PLAN_RANGE_M = 2.0 * NAUTICAL_MILE_M
+"""The give-way plan takes over only from this range in, m."""
 OBSTACLE_CLEARANCE_M = SAFE_DISTANCE_M
 MAX_MANOEUVRE_S = 1800.0
 CONTROL_TIMESTEP_S = TaskConfig().control_timestep_s
@@ -176,7 +197,13 @@ class Rule17Manoeuvre:
     """
 
     def __init__(
-        self, keys: Sequence[str], sizes: Sequence[int], *, dt_s: float = CONTROL_TIMESTEP_S
+        self,
+        keys: Sequence[str],
+        sizes: Sequence[int],
+        *,
+        dt_s: float = CONTROL_TIMESTEP_S,
+        overtaken_hold: str = "beam",
+        give_way_plan: bool = False,
     ):
         from smasv_mj.agents.stand_on_gate import checked_layout
         from smasv_mj.tasks.colregs_teacher import ColregsTeacher
@@ -184,15 +211,27 @@ class Rule17Manoeuvre:
         keys, sizes = checked_layout(keys, sizes, REQUIRED_KEYS, "the Rule 17 manoeuvre")
         self.keys, self.sizes, self.dt_s = keys, sizes, float(dt_s)
         self.teacher = ColregsTeacher(
-            keys, sizes, rules_13d_17b=True, obstacle_clearance_m=OBSTACLE_CLEARANCE_M
+            keys,
+            sizes,
+            rules_13d_17b=True,
+            obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
+            overtaken_hold=overtaken_hold,
         )
+        self.give_way_plan = bool(give_way_plan)
         self.obs_dim = int(sum(sizes))
         self.plans = 0  # manoeuvres begun since construction (for tests and reports)
+        self.give_way_plans = 0  # ... of them, give-way plans (give_way_plan)
         self.reset()
 
     def fresh(self) -> Rule17Manoeuvre:
-        """A new layer for another ship (same observation layout, no state)."""
-        return Rule17Manoeuvre(self.keys, self.sizes, dt_s=self.dt_s)
+        """A new layer for another ship (same observation layout and options, no state)."""
+        return Rule17Manoeuvre(
+            self.keys,
+            self.sizes,
+            dt_s=self.dt_s,
+            overtaken_hold=self.teacher.overtaken_hold,
+            give_way_plan=self.give_way_plan,
+        )
 
     def reset(self) -> None:
         """Forget any manoeuvre under way (call at every episode's start)."""
@@ -256,13 +295,15 @@ class Rule17Manoeuvre:
         return np.array([np.clip(delta / t.max_rudder_rad, -1.0, 1.0)], dtype=np.float32)
 
     # ------------------------------------------------------------------ acting
-    def _choose(self, x: np.ndarray, g, side: float) -> tuple[float, float] | None:
+    def _choose(
+        self, x: np.ndarray, g, side: float, alterations=ALTERATIONS_RAD
+    ) -> tuple[float, float] | None:
         """(course from the present heading, its predicted closest range): the smallest
-        alteration to ``side`` of the route predicted to pass every observed ship at
-        CLEAR_FACTOR * S1, else the one passing farthest; None where the lidar sees every one
-        blocked."""
+        alteration (of ``alterations``) to ``side`` of the route predicted to pass every
+        observed ship at CLEAR_FACTOR * S1, else the one passing farthest; None where the lidar
+        sees every one blocked."""
         chi_r = float(g["chi_r"][0, 0])
-        courses = chi_r + side * ALTERATIONS_RAD
+        courses = chi_r + side * alterations
         closest, when = self._predict(g, courses, with_time=True)
         blocked = self.teacher.blocked(x[None], g, courses[None, :])[0]
         if blocked.all():
@@ -278,13 +319,14 @@ class Rule17Manoeuvre:
             i = int(np.argmax(score))
         return float(courses[i]), float(score[i])
 
-    def plan(self, x: np.ndarray, g, threat) -> bool:
-        """Begin a manoeuvre for the nearest ship the teacher acts for (module docstring);
-        False where every candidate course is blocked."""
+    def plan(self, x: np.ndarray, g, threat, give_way: bool = False) -> bool:
+        """Begin a manoeuvre for the nearest ship the teacher acts for (module docstring;
+        ``give_way``: the give-way plan, to starboard, alterations of 30 deg or more); False
+        where every candidate course is blocked."""
         k = int(np.argmin(np.where(threat[0], g["d"][0], np.inf)))
-        port = bool(g["overtaken"][0, k] and g["beta_r"][0, k] < math.pi)
+        port = bool(g["overtaken"][0, k] and g["beta_r"][0, k] < math.pi) and not give_way
         side = -1.0 if port else 1.0
-        best = self._choose(x, g, side)
+        best = self._choose(x, g, side, GIVE_WAY_ALTERATIONS_RAD if give_way else ALTERATIONS_RAD)
         if best is None:
             return False
         course, closest_i = best
@@ -298,7 +340,21 @@ class Rule17Manoeuvre:
         course, speed = self._ship_course_speed(g)
         self._ship = (float(course[k]), float(speed[k]))
         self.plans += 1
+        self.give_way_plans += int(give_way)
         return True
+
+    def falls_short(self, g, threat) -> bool:
+        """The give-way plan's trigger (``give_way_plan``): the nearest ship the teacher acts
+        for is one the own ship gives way to in a head-on or crossing situation (Rules 14, 15),
+        within :data:`GIVE_WAY_PLAN_RANGE_M`, and the present heading (the turn under way
+        eased off) is predicted to pass it, or another observed ship, under the safe
+        distance."""
+        k = int(np.argmin(np.where(threat[0], g["d"][0], np.inf)))
+        if not (g["head_on"][0, k] or g["give_way_cross"][0, k]):
+            return False
+        if g["d"][0, k] > GIVE_WAY_PLAN_RANGE_M:
+            return False
+        return bool(self._predict(g, np.array([0.0]))[0] < self.teacher.s1)
 
     def __call__(self, obs) -> np.ndarray | None:
         x = np.asarray(obs, dtype=np.float64)
@@ -314,10 +370,15 @@ class Rule17Manoeuvre:
             # not depend on the lidar clearance this teacher has), and whether it acts, for a
             # ship-free actor that steers where it does not: one reading per step.
             self.stand_on, self.acts = bool(stand_on[0]), bool(acts[0])
-            if not late[0]:
+            if late[0]:
+                g, (_, _, threat, _) = self._geometry(x)
+                if not self.plan(x, g, threat):
+                    return None
+                return self._steer(self.course, g)
+            if not (self.give_way_plan and acts[0]):
                 return None  # the common case: no ship to act for as the stand-on vessel
             g, (_, _, threat, _) = self._geometry(x)
-            if not self.plan(x, g, threat):
+            if not (self.falls_short(g, threat) and self.plan(x, g, threat, give_way=True)):
                 return None
             return self._steer(self.course, g)
         g, (_, _, threat, _) = self._geometry(x)
@@ -371,7 +432,18 @@ class Rule17Manoeuvre:
 
 def manoeuvre_for(meta: dict, where: str = "policy file") -> Rule17Manoeuvre | None:
     """The layer a policy file's metadata asks for (None when ``rule_17_manoeuvre`` is absent
-    or false; errors as :func:`smasv_mj.agents.stand_on_gate.layer_from_meta`)."""
-    from smasv_mj.agents.stand_on_gate import layer_from_meta
+    or false), with its ``overtaken_hold`` and ``give_way_plan`` entries; errors as
+    :func:`smasv_mj.agents.stand_on_gate.layer_from_meta`."""
+    from smasv_mj.agents.stand_on_gate import layer_from_meta, teacher_options
 
-    return layer_from_meta(meta, MANOEUVRE_KEY, Rule17Manoeuvre, where)
+    opts = teacher_options(meta, where)
+    plan = meta.get(GIVE_WAY_PLAN_KEY, False)
+    if not isinstance(plan, bool):
+        raise ValueError(f"{where}: {GIVE_WAY_PLAN_KEY} must be true or false, got {plan!r}")
+    if plan and not meta.get(MANOEUVRE_KEY, False):
+        raise ValueError(f"{where}: {GIVE_WAY_PLAN_KEY} needs {MANOEUVRE_KEY} = true")
+
+    def make(keys, sizes):
+        return Rule17Manoeuvre(keys, sizes, give_way_plan=plan, **opts)
+
+    return layer_from_meta(meta, MANOEUVRE_KEY, make, where)

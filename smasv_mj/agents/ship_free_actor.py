@@ -70,7 +70,14 @@ class ShipFreeActor:
             ``keys`` lacks, or ``when`` is not one of :data:`WHEN`.
     """
 
-    def __init__(self, policy, keys: Sequence[str], sizes: Sequence[int], when: str = "no_ship"):
+    def __init__(
+        self,
+        policy,
+        keys: Sequence[str],
+        sizes: Sequence[int],
+        when: str = "no_ship",
+        overtaken_hold: str = "beam",
+    ):
         if when not in WHEN:
             raise ValueError(f"{WHEN_KEY} must be one of {list(WHEN)}, got {when!r}")
         self.when = when
@@ -107,7 +114,11 @@ class ShipFreeActor:
             from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
             self.teacher = ColregsTeacher(
-                keys, sizes, rules_13d_17b=True, obstacle_clearance_m=OBSTACLE_CLEARANCE_M
+                keys,
+                sizes,
+                rules_13d_17b=True,
+                obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
+                overtaken_hold=overtaken_hold,
             )
 
     def sees_ship(self, flat: np.ndarray) -> bool:
@@ -165,8 +176,11 @@ def ship_free_for(meta: dict, where: str = "policy file") -> ShipFreeActor | Non
     when = meta.get(WHEN_KEY, "no_ship")
     if when not in WHEN:
         raise ValueError(f"{where}: {WHEN_KEY} must be one of {list(WHEN)}, got {when!r}")
+    from smasv_mj.agents.stand_on_gate import teacher_options
+
+    opts = teacher_options(meta, where)
     try:
-        return ShipFreeActor(Policy(entry), keys, sizes, when=when)
+        return ShipFreeActor(Policy(entry), keys, sizes, when=when, **opts)
     except (RuntimeError, KeyError, TypeError) as exc:  # load_state_dict: weights do not fit
         detail = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
         raise ValueError(f"{where}: {SHIP_FREE_KEY}: the weights do not fit: {detail}") from None

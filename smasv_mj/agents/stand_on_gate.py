@@ -45,6 +45,9 @@ SIZES_KEY = "obs_sizes"
 """Policy-file key: the sizes of ``obs_keys``' entries (the gate slices the flat vector)."""
 REQUIRED_KEYS = ("target", "velocity", "lidar", "traffic")
 """Observation entries the gate reads (the teacher's geometry, and the beams it resets)."""
+HOLD_KEY = "overtaken_hold"
+"""Policy-file key: the teacher's Rule 13(d) reading its layers use
+(:data:`smasv_mj.tasks.colregs_teacher.OVERTAKEN_HOLDS`)."""
 
 
 def checked_layout(keys, sizes, required, what: str) -> tuple[list[str], list[int]]:
@@ -88,13 +91,15 @@ class StandOnGate:
         ValueError: ``keys`` lacks one of :data:`REQUIRED_KEYS`, or ``sizes`` does not match.
     """
 
-    def __init__(self, keys: Sequence[str], sizes: Sequence[int]):
+    def __init__(self, keys: Sequence[str], sizes: Sequence[int], overtaken_hold: str = "beam"):
         from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
         keys, sizes = checked_layout(keys, sizes, REQUIRED_KEYS, "the stand-on gate")
         # Rule 13(d)'s reading: a ship coming up from abaft the beam stays an overtaking ship
         # (the own ship stands on for it) after the own ship has turned.
-        self.teacher = ColregsTeacher(keys, sizes, rules_13d_17b=True)
+        self.teacher = ColregsTeacher(
+            keys, sizes, rules_13d_17b=True, overtaken_hold=overtaken_hold
+        )
         self.obs_dim = int(sum(sizes))
 
     def mask(self, obs) -> np.ndarray:
@@ -145,10 +150,29 @@ def layer_from_meta(meta: dict, key: str, make, where: str = "policy file"):
         raise ValueError(f"{where}: {exc}") from None
 
 
+def teacher_options(meta: dict, where: str = "policy file") -> dict:
+    """The COLREGs-teacher options a policy file's layers read with (``overtaken_hold``,
+    :data:`smasv_mj.tasks.colregs_teacher.OVERTAKEN_HOLDS`; absent: ``"beam"``, the reading
+    every shipped actor was trained with), as keyword arguments.
+
+    Raises:
+        ValueError: an unknown value; the message names ``where``.
+    """
+    from smasv_mj.tasks.colregs_teacher import OVERTAKEN_HOLDS
+
+    hold = meta.get(HOLD_KEY, "beam")
+    if hold not in OVERTAKEN_HOLDS:
+        raise ValueError(
+            f"{where}: {HOLD_KEY} must be one of {list(OVERTAKEN_HOLDS)}, got {hold!r}"
+        )
+    return {"overtaken_hold": hold}
+
+
 def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
     """The gate a policy file's metadata asks for (None when ``stand_on_gate`` is absent or
-    false; errors as :func:`layer_from_meta`)."""
-    return layer_from_meta(meta, GATE_KEY, StandOnGate, where)
+    false; errors as :func:`layer_from_meta` and :func:`teacher_options`)."""
+    opts = teacher_options(meta, where)
+    return layer_from_meta(meta, GATE_KEY, lambda k, s: StandOnGate(k, s, **opts), where)
 
 
 @command_line
@@ -157,7 +181,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     gated copy of IN (with the Rule 17(a)(ii) manoeuvre layer too)."""
     from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
     from smasv_mj.agents.envs import make_env, observation_keys
-    from smasv_mj.agents.rule_17_manoeuvre import MANOEUVRE_KEY, manoeuvre_for
+    from smasv_mj.agents.rule_17_manoeuvre import (
+        GIVE_WAY_PLAN_KEY,
+        MANOEUVRE_KEY,
+        manoeuvre_for,
+    )
 
     ap = argparse.ArgumentParser(
         prog="python -m smasv_mj.agents.stand_on_gate", description=main.__doc__
@@ -175,7 +203,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="also plan and hold the stand-on ship's own manoeuvre once Rule 17(a)(ii) is "
         "reached (smasv_mj.agents.rule_17_manoeuvre)",
     )
+    ap.add_argument(
+        "--overtaken-hold",
+        choices=["beam", "rule-13b"],
+        default=None,
+        help="the teacher's Rule 13(d) reading the layers use: hold a gaining ship as overtaking "
+        "anywhere abaft the beam (beam, the default) or only more than 22.5 deg abaft it "
+        "(rule-13b); smasv_mj.tasks.colregs_teacher.OVERTAKEN_HOLDS",
+    )
+    ap.add_argument(
+        "--give-way-plan",
+        action="store_true",
+        help="with --rule-17-manoeuvre: the layer also plans the give-way turn in a head-on or "
+        "crossing situation where the learned one falls short (smasv_mj.agents.rule_17_manoeuvre)",
+    )
     args = ap.parse_args(argv)
+    if args.give_way_plan and not args.rule_17_manoeuvre:
+        ap.error("--give-way-plan needs --rule-17-manoeuvre")
     try:
         meta = load_policy_file(args.source)
     except (CheckpointError, FileNotFoundError) as exc:
@@ -203,9 +247,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = {**meta, GATE_KEY: True, SIZES_KEY: sizes, "obs_keys": list(keys)}
     if args.rule_17_manoeuvre:
         out[MANOEUVRE_KEY] = True
+    if args.give_way_plan:
+        out[GIVE_WAY_PLAN_KEY] = True
+    if args.overtaken_hold is not None:
+        out[HOLD_KEY] = args.overtaken_hold.replace("-", "_")
     try:
         gate_for(out, str(args.source))
         manoeuvre_for(out, str(args.source))
+        from smasv_mj.agents.ship_free_actor import ship_free_for
+
+        ship_free_for(out, str(args.source))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -30,7 +30,9 @@ The reading, per observed ship (one ``traffic`` row), all in the own ship's fram
   until it is past the beam, whatever the route-frame reading says: once the own ship turns
   away from a ship overtaking on its starboard quarter, the route bearing swings to starboard
   and the same ship reads "crossing from starboard", and a route-frame teacher turned back
-  into it.
+  into it. With ``overtaken_hold="rule_13b"`` only a ship more than 22.5 deg abaft the beam on
+  the present heading is held so (:data:`OVERTAKEN_HOLDS`: a ship crossing from just abaft the
+  starboard beam is a crossing, Rule 15).
 * **The alteration** ``dchi``: the smallest of 30, 35, ..., 90 deg (30 deg: readily apparent,
   Rule 8(b)) to starboard of ``chi_r`` whose predicted DCPA (own ship on the new course at its
   present speed, every observed ship at its present velocity, so that turning away from one
@@ -76,6 +78,17 @@ KEYS_NEEDED = ("target", "velocity", "traffic")
 
 _TWO_PI = 2.0 * math.pi
 
+OVERTAKEN_HOLDS = {"beam": 0.5 * math.pi, "rule_13b": ABAFT_BEAM}
+"""``overtaken_hold``: from how far aft (relative bearing on the present heading, rad) the Rule
+13(d) reading holds a gaining ship as overtaking. ``"beam"`` (the default; every shipped actor
+was trained with it): anywhere abaft the beam. ``"rule_13b"``: only more than 22.5 deg abaft
+it, Rule 13(b)'s sector. The reading is stateless, so it cannot tell a ship that came up from
+astern and has drawn forward of that sector from one crossing from just abaft the starboard
+beam; with ``"beam"`` a faster ship crossing from 90-112.5 deg (Rule 15: the own ship gives
+way) reads as overtaking (the own ship stands on), with ``"rule_13b"`` as the crossing it is,
+and the port turn away from an overtaker on the starboard quarter that the reading was made
+for still keeps it overtaking (turning away moves it further aft on the present heading)."""
+
 
 def _wrap_pi(a):
     return (a + math.pi) % _TWO_PI - math.pi
@@ -101,6 +114,8 @@ class ColregsTeacher:
         obstacle_clearance_m: with a ``lidar`` observation, leave out alterations whose new
             course the lidar sees blocked closer than this (m), and fall silent where every
             one is (module docstring); None: the lidar is ignored.
+        overtaken_hold: where the Rule 13(d) reading holds a gaining ship as overtaking
+            (:data:`OVERTAKEN_HOLDS`; only with ``rules_13d_17b``).
     """
 
     def __init__(
@@ -120,6 +135,7 @@ class ColregsTeacher:
         alteration_step_deg: float = 5.0,
         rules_13d_17b: bool = False,
         obstacle_clearance_m: float | None = None,
+        overtaken_hold: str = "beam",
     ) -> None:
         from smasv_mj.tasks.layout import SHIP_LENGTH_M
         from smasv_mj.tasks.navigation import (
@@ -171,6 +187,13 @@ class ColregsTeacher:
                     "ColregsTeacher: obstacle_clearance_m needs the 'lidar' observation"
                 )
         self.obstacle_clearance_m = obstacle_clearance_m
+        if overtaken_hold not in OVERTAKEN_HOLDS:
+            raise ValueError(
+                f"ColregsTeacher: overtaken_hold must be one of {list(OVERTAKEN_HOLDS)}, "
+                f"got {overtaken_hold!r}"
+            )
+        self.overtaken_hold = overtaken_hold
+        self._hold_from = OVERTAKEN_HOLDS[overtaken_hold]
 
     def _cpa(self, px, py, wx, wy):
         """DCPA (m) and TCPA (s) from relative position (m) and velocity (planned-speed units)."""
@@ -253,7 +276,8 @@ class ColregsTeacher:
         tr = g["tr"]
         beta_h = _wrap_2pi(np.arctan2(g["py"], g["px"]))
         gaining = (tr[:, :, 6] > 0.0) & (tr[:, :, 9] > 0.0)  # along-heading closing, TCPA > 0
-        abaft = (beta_h > 0.5 * math.pi) & (beta_h < 1.5 * math.pi)  # not yet past the beam
+        lo = self._hold_from  # abaft the beam, or (rule_13b) more than 22.5 deg abaft it
+        abaft = (beta_h > lo) & (beta_h < _TWO_PI - lo)
         held = g["present"] & gaining & abaft & ~g["overtaking"]
         out = dict(g)
         out["overtaken"] = g["overtaken"] | held
