@@ -3,7 +3,7 @@
 just abaft the starboard beam is a crossing the own ship gives way to, an overtaker stays one,
 the plan takes the rudder only where the learned turn falls short, the policy-file entries and
 the command, and the repository's crossing from 110 deg passed clear to starboard where the
-shipped file stands on and turns to port."""
+file without them (FB) stands on and turns to port."""
 
 from __future__ import annotations
 
@@ -104,7 +104,8 @@ def test_the_entries_are_written_by_the_command_and_checked_naming_the_file(tmp_
     for teacher in (policy.manoeuvre.teacher, policy.gate.teacher, policy.ship_free.teacher):
         assert teacher.overtaken_hold == "rule_13b"
     assert policy.manoeuvre.give_way_plan
-    assert load_policy(PRETRAINED_PATH).manoeuvre.teacher.overtaken_hold == "beam"
+    fb = load_policy(_without_additions(tmp_path))
+    assert fb.manoeuvre.teacher.overtaken_hold == "beam" and not fb.manoeuvre.give_way_plan
     with pytest.raises(SystemExit):
         main([str(PRETRAINED_PATH), str(tmp_path / "x.pt"), "--give-way-plan"])
     assert "--give-way-plan needs --rule-17-manoeuvre" in capsys.readouterr().err
@@ -112,7 +113,6 @@ def test_the_entries_are_written_by_the_command_and_checked_naming_the_file(tmp_
     for entry, match in (
         ({HOLD_KEY: "quarter"}, "overtaken_hold must be one of"),
         ({GIVE_WAY_PLAN_KEY: "yes"}, "give_way_plan must be true or false"),
-        ({GIVE_WAY_PLAN_KEY: True, MANOEUVRE_KEY: False}, "give_way_plan needs"),
     ):
         bad = tmp_path / "bad.pt"
         save_checked({**shipped, **entry}, bad)
@@ -120,6 +120,17 @@ def test_the_entries_are_written_by_the_command_and_checked_naming_the_file(tmp_
             load_policy(bad)
     with pytest.raises(ValueError, match="here.*give_way_plan must be"):
         manoeuvre_for({**shipped, GIVE_WAY_PLAN_KEY: 1}, "here")
+    # An option of the layer: without the layer it plans nothing.
+    assert manoeuvre_for({**shipped, GIVE_WAY_PLAN_KEY: True, MANOEUVRE_KEY: False}) is None
+
+
+def _without_additions(folder):
+    """The shipped file without ``overtaken_hold`` and ``give_way_plan`` (FB, shipped until
+    2026-12-22 10:32 UTC)."""
+    meta = load_policy_file(PRETRAINED_PATH)
+    out = folder / "fb.pt"
+    save_checked({k: v for k, v in meta.items() if k not in (HOLD_KEY, GIVE_WAY_PLAN_KEY)}, out)
+    return out
 
 
 def _crossing_110(policy_file):
@@ -135,12 +146,15 @@ def _crossing_110(policy_file):
 
 
 def test_the_crossing_from_110_deg_is_given_way_to_starboard_and_passed_clear(tmp_path):
+    fb = _without_additions(tmp_path)
     out = tmp_path / "fw.pt"
-    argv = [str(PRETRAINED_PATH), str(out), "--rule-17-manoeuvre", "--give-way-plan"]
+    argv = [str(fb), str(out), "--rule-17-manoeuvre", "--give-way-plan"]
     assert main([*argv, "--overtaken-hold", "rule-13b"]) == 0
     fm, row = _crossing_110(out)
     assert fm["side"] == "starboard" and fm["t_s"] < 60.0
     assert row["cpa_m"] >= SAFE_DISTANCE_M and row["compliance"] >= 0.9
-    # The shipped file stands on for it (the stateless hold) and turns away to port late.
-    fm0, row0 = _crossing_110(PRETRAINED_PATH)
+    # So does the shipped file (it is that file); FB, without the two, stands on for it (the
+    # stateless hold) and turns away to port late.
+    assert _crossing_110(PRETRAINED_PATH)[0]["side"] == "starboard"
+    fm0, row0 = _crossing_110(fb)
     assert fm0["side"] == "port" and fm0["t_s"] > 300.0 and row0["compliance"] < 0.7

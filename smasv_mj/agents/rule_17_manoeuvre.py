@@ -432,7 +432,8 @@ class Rule17Manoeuvre:
 
 def manoeuvre_for(meta: dict, where: str = "policy file") -> Rule17Manoeuvre | None:
     """The layer a policy file's metadata asks for (None when ``rule_17_manoeuvre`` is absent
-    or false), with its ``overtaken_hold`` and ``give_way_plan`` entries; errors as
+    or false: then ``give_way_plan``, an option of the layer, plans nothing), with its
+    ``overtaken_hold`` and ``give_way_plan`` entries; errors as
     :func:`smasv_mj.agents.stand_on_gate.layer_from_meta`."""
     from smasv_mj.agents.stand_on_gate import layer_from_meta, teacher_options
 
@@ -440,8 +441,6 @@ def manoeuvre_for(meta: dict, where: str = "policy file") -> Rule17Manoeuvre | N
     plan = meta.get(GIVE_WAY_PLAN_KEY, False)
     if not isinstance(plan, bool):
         raise ValueError(f"{where}: {GIVE_WAY_PLAN_KEY} must be true or false, got {plan!r}")
-    if plan and not meta.get(MANOEUVRE_KEY, False):
-        raise ValueError(f"{where}: {GIVE_WAY_PLAN_KEY} needs {MANOEUVRE_KEY} = true")
 
     def make(keys, sizes):
         return Rule17Manoeuvre(keys, sizes, give_way_plan=plan, **opts)
