@@ -343,6 +343,12 @@ class Rule17Manoeuvre:
         self.give_way_plans += int(give_way)
         return True
 
+    def _ship_within(self, x: np.ndarray, range_m: float) -> bool:
+        """Some observed ship within ``range_m`` (read off the traffic rows, no geometry)."""
+        t = self.teacher
+        rows = x[t._slice["traffic"]].reshape(t.slots, t.features)
+        return bool(((rows[:, 0] > 0.5) & (rows[:, 1] * t.radar_m <= range_m)).any())
+
     def falls_short(self, g, threat) -> bool:
         """The give-way plan's trigger (``give_way_plan``): the nearest ship the teacher acts
         for is one the own ship gives way to in a head-on or crossing situation (Rules 14, 15),
@@ -375,7 +381,7 @@ class Rule17Manoeuvre:
                 if not self.plan(x, g, threat):
                     return None
                 return self._steer(self.course, g)
-            if not (self.give_way_plan and acts[0]):
+            if not (self.give_way_plan and acts[0] and self._ship_within(x, GIVE_WAY_PLAN_RANGE_M)):
                 return None  # the common case: no ship to act for as the stand-on vessel
             g, (_, _, threat, _) = self._geometry(x)
             if not (self.falls_short(g, threat) and self.plan(x, g, threat, give_way=True)):
