@@ -650,3 +650,29 @@ def test_the_obstacle_option_reaches_the_runners_teacher(tmp_path):
     assert trainer.agent.teacher.obstacle_clearance_m == S1
     off = Trainer(run, SACConfig(teacher_weight=1.0, **SMALL), tmp_path / "off", command="test")
     assert off.agent.teacher.obstacle_clearance_m is None
+
+
+def test_the_rule_13b_hold_and_the_alteration_range_reach_the_runners_teacher(tmp_path):
+    from smasv_mj.agents.common import ConfigError
+    from smasv_mj.agents.runner import RunConfig, Trainer
+    from smasv_mj.agents.sac import SACConfig
+
+    assert SACConfig().teacher_overtaken_hold == "beam"
+    assert SACConfig().teacher_max_alteration_deg == 90.0
+    for bad, match in (
+        ({"teacher_overtaken_hold": "quarter"}, "teacher_overtaken_hold must be one of"),
+        ({"teacher_max_alteration_deg": 200.0}, "teacher_max_alteration_deg must be in"),
+    ):
+        with pytest.raises((ConfigError, ValueError), match=match):
+            SACConfig(**bad).validate()
+    run = RunConfig(task="env_train_traffic", progress=False, device="cpu", torch_threads=1)
+    sac = SACConfig(
+        teacher_weight=1.0,
+        teacher_13d_17b=True,
+        teacher_overtaken_hold="rule_13b",
+        teacher_max_alteration_deg=150.0,
+        **SMALL,
+    )
+    teacher = Trainer(run, sac, tmp_path / "run", command="test").agent.teacher
+    assert teacher.overtaken_hold == "rule_13b"
+    assert math.degrees(teacher.alterations.max()) == pytest.approx(150.0)

@@ -154,9 +154,17 @@ class _Stop:
         return old
 
 
-def colregs_teacher_for(env, rules_13d_17b: bool = False, obstacle_m: float = 0.0):
+def colregs_teacher_for(
+    env,
+    rules_13d_17b: bool = False,
+    obstacle_m: float = 0.0,
+    overtaken_hold: str = "beam",
+    max_alteration_deg: float = 90.0,
+):
     """The COLREGs teacher (``SACConfig.teacher_weight``) for one of our tasks with ships
-    (``obstacle_m`` > 0: ``SACConfig.teacher_obstacle_m``, the lidar-aware alterations)."""
+    (``obstacle_m`` > 0: ``SACConfig.teacher_obstacle_m``, the lidar-aware alterations;
+    ``overtaken_hold``, ``max_alteration_deg``: ``SACConfig.teacher_overtaken_hold``,
+    ``teacher_max_alteration_deg``)."""
     from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
     u = env.unwrapped
@@ -169,6 +177,8 @@ def colregs_teacher_for(env, rules_13d_17b: bool = False, obstacle_m: float = 0.
             sizes,
             rules_13d_17b=rules_13d_17b,
             obstacle_clearance_m=float(obstacle_m) if obstacle_m > 0 else None,
+            overtaken_hold=overtaken_hold,
+            max_alteration_deg=float(max_alteration_deg),
         )
     except ValueError as exc:
         raise ConfigError(f"teacher_weight: {exc}") from None
@@ -235,6 +245,8 @@ class Trainer:
                 self.env,
                 bool(getattr(algo_cfg, "teacher_13d_17b", False)),
                 float(getattr(algo_cfg, "teacher_obstacle_m", 0.0)),
+                str(getattr(algo_cfg, "teacher_overtaken_hold", "beam")),
+                float(getattr(algo_cfg, "teacher_max_alteration_deg", 90.0)),
             )
         self.global_step = 0
         self.episodes = 0

@@ -104,6 +104,19 @@ class SACConfig(OffPolicyConfig):
         "one is (ColregsTeacher.obstacle_clearance_m; 926 m, the safe distance, is the value "
         "measured); 0: the teacher ignores the lidar",
     )
+    teacher_overtaken_hold: str = field(
+        "beam",
+        "where the teacher's Rule 13(d) reading (teacher_13d_17b) holds a gaining ship as "
+        "overtaking: beam (anywhere abaft the beam; every shipped actor was trained with it) or "
+        "rule_13b (only more than 22.5 deg abaft it, so a faster ship crossing from just abaft "
+        "the starboard beam is a crossing the own ship gives way to; "
+        "smasv_mj.tasks.colregs_teacher.OVERTAKEN_HOLDS, what the shipped file's layers read)",
+    )
+    teacher_max_alteration_deg: float = field(
+        90.0,
+        "the teacher's largest alteration, deg (30-180): 90 does not get astern of a faster "
+        "ship crossing from near the beam (the shipped layer's give-way plan goes to 180)",
+    )
     teacher_late_weight: float = field(
         1.0,
         "factor on teacher_weight's term in the states where the own ship acts as the stand-on "
@@ -165,6 +178,18 @@ class SACConfig(OffPolicyConfig):
         require(
             self.teacher_obstacle_m >= 0,
             f"teacher_obstacle_m must be >= 0, got {self.teacher_obstacle_m}",
+        )
+        from smasv_mj.tasks.colregs_teacher import OVERTAKEN_HOLDS
+
+        require(
+            self.teacher_overtaken_hold in OVERTAKEN_HOLDS,
+            f"teacher_overtaken_hold must be one of {list(OVERTAKEN_HOLDS)}, "
+            f"got {self.teacher_overtaken_hold!r}",
+        )
+        require(
+            30.0 <= self.teacher_max_alteration_deg <= 180.0,
+            "teacher_max_alteration_deg must be in [30, 180], got "
+            f"{self.teacher_max_alteration_deg}",
         )
         require(0.0 <= self.actor_ema <= 1.0, f"actor_ema must be in [0, 1], got {self.actor_ema}")
         require(self.crossq_warmup >= 0, f"crossq_warmup must be >= 0, got {self.crossq_warmup}")
