@@ -44,6 +44,13 @@ def observation(others=(), route_rad=0.0):
     return obs
 
 
+def _observation_from(me, ship):
+    """``observation`` seen from ``me`` on its route (the route bearing dead ahead)."""
+    obs = _observation([ship], me=me)
+    obs[3:27] = 1.0
+    return obs
+
+
 def crossing(bearing_deg, speed_kn, tcpa_s):
     """A ship on a collision course first seen ``bearing_deg`` from the own bow."""
     return place_collision_bearing(ME, deg_to_rad(bearing_deg), tcpa_s, kn_to_ms(speed_kn))
@@ -86,11 +93,22 @@ def test_the_give_way_plan_takes_the_rudder_only_where_the_learned_turn_falls_sh
     assert layer.fresh().give_way_plan and layer.fresh().plans == 0
     # Farther than 2 nm: the learned turn has room; no plan.
     layer.reset()
-    assert layer(observation([crossing(100.0, 18.0, 900.0)])) is None
+    assert layer(observation([crossing(100.0, 18.0, 900.0)])) is None and layer.acts
     # Within range but the route already clear of it (the ship passes well ahead): no plan.
     layer.reset()
     passing = at(1.6, 60.0, 0.0, 12.0)  # forward of the beam, same course and speed: no risk
     assert layer(observation([passing])) is None and layer.give_way_plans == 1
+    # A ship crossing from starboard on a collision course with the route's course, 1.3 nm off:
+    # on the route the plan takes over; with the own ship already 70 deg to starboard of its
+    # route (its present heading passes the ship at 1.2 km) the teacher still acts, judging on
+    # the route, but the learned turn has not fallen short: no plan.
+    on_route = ShipState(0.0, 0.0, deg_to_rad(-70.0), U)
+    ship = place_collision_bearing(on_route, deg_to_rad(60.0), 300.0, kn_to_ms(14.0))
+    layer.reset()
+    assert layer(_observation_from(on_route, ship)) is not None and layer.give_way_plans == 2
+    layer.reset()
+    turned = observation([ship], route_rad=deg_to_rad(-70.0))
+    assert layer(turned) is None and layer.acts and layer.give_way_plans == 2
 
 
 def test_the_entries_are_written_by_the_command_and_checked_naming_the_file(tmp_path, capsys):

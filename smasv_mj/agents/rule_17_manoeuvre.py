@@ -126,6 +126,20 @@ _MATCH_COURSE_RAD = deg_to_rad(15.0)
 _MATCH_SPEED_MS = 1.5
 
 
+def layer_teacher(keys, sizes, overtaken_hold: str = "beam"):
+    """The COLREGs teacher the rule layers read with: Rule 13(d) / 17(b) readings, lidar-aware
+    at :data:`OBSTACLE_CLEARANCE_M` (this layer, the ship-free switch, ``bench policy``)."""
+    from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+
+    return ColregsTeacher(
+        keys,
+        sizes,
+        rules_13d_17b=True,
+        obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
+        overtaken_hold=overtaken_hold,
+    )
+
+
 def predicted_closest_range(
     px, py, vx, vy, speed_ms, service_ms, yaw_rate, courses, *, with_time: bool = False
 ):
@@ -205,18 +219,12 @@ class Rule17Manoeuvre:
         overtaken_hold: str = "beam",
         give_way_plan: bool = False,
     ):
-        from smasv_mj.agents.stand_on_gate import checked_layout
-        from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+        from smasv_mj.agents.stand_on_gate import checked_layout, entry_index
 
         keys, sizes = checked_layout(keys, sizes, REQUIRED_KEYS, "the Rule 17 manoeuvre")
         self.keys, self.sizes, self.dt_s = keys, sizes, float(dt_s)
-        self.teacher = ColregsTeacher(
-            keys,
-            sizes,
-            rules_13d_17b=True,
-            obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
-            overtaken_hold=overtaken_hold,
-        )
+        self.teacher = layer_teacher(keys, sizes, overtaken_hold)
+        self._traffic = entry_index(keys, sizes, ["traffic"])
         self.give_way_plan = bool(give_way_plan)
         self.obs_dim = int(sum(sizes))
         self.plans = 0  # manoeuvres begun since construction (for tests and reports)
@@ -346,7 +354,7 @@ class Rule17Manoeuvre:
     def _ship_within(self, x: np.ndarray, range_m: float) -> bool:
         """Some observed ship within ``range_m`` (read off the traffic rows, no geometry)."""
         t = self.teacher
-        rows = x[t._slice["traffic"]].reshape(t.slots, t.features)
+        rows = x[self._traffic].reshape(t.slots, t.features)
         return bool(((rows[:, 0] > 0.5) & (rows[:, 1] * t.radar_m <= range_m)).any())
 
     def falls_short(self, g, threat) -> bool:

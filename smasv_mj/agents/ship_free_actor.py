@@ -110,16 +110,9 @@ class ShipFreeActor:
             )
         self.teacher = None
         if when == "no_threat":
-            from smasv_mj.agents.rule_17_manoeuvre import OBSTACLE_CLEARANCE_M
-            from smasv_mj.tasks.colregs_teacher import ColregsTeacher
+            from smasv_mj.agents.rule_17_manoeuvre import layer_teacher
 
-            self.teacher = ColregsTeacher(
-                keys,
-                sizes,
-                rules_13d_17b=True,
-                obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
-                overtaken_hold=overtaken_hold,
-            )
+            self.teacher = layer_teacher(keys, sizes, overtaken_hold)
 
     def sees_ship(self, flat: np.ndarray) -> bool:
         """True where some traffic row of ``flat`` is present (its first feature > 0.5)."""

@@ -70,16 +70,14 @@ def record(policy, task: str, episodes: int, seed: int, max_steps: int):
     """``(observations (n, obs_dim), kinds (n,))`` of ``episodes`` episodes of ``task`` sailed
     by ``policy`` (at most ``max_steps`` each); the kinds of :data:`KINDS`."""
     import smasv_mj
-    from smasv_mj.agents.rule_17_manoeuvre import OBSTACLE_CLEARANCE_M
+    from smasv_mj.agents.rule_17_manoeuvre import layer_teacher
+    from smasv_mj.agents.stand_on_gate import teacher_options
     from smasv_mj.evaluation import run_episode
-    from smasv_mj.tasks.colregs_teacher import ColregsTeacher
 
-    # The reading the layer and the switch act on (lidar-aware, Rule 13(d) / 17(b)).
-    teacher = ColregsTeacher(
-        policy.obs_keys,
-        policy.meta["obs_sizes"],
-        rules_13d_17b=True,
-        obstacle_clearance_m=OBSTACLE_CLEARANCE_M,
+    # The reading the layer and the switch act on (lidar-aware, Rule 13(d) / 17(b), the file's
+    # overtaken_hold).
+    teacher = layer_teacher(
+        policy.obs_keys, policy.meta["obs_sizes"], **teacher_options(policy.meta)
     )
     obs, kinds = [], []
     for i in range(episodes):
