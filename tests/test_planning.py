@@ -165,3 +165,11 @@ def test_planning_module_imports_no_mujoco():
 
 def test_kernel_is_available_on_this_machine():
     assert planning.engine() == "C kernel"
+
+
+def test_start_and_goal_in_one_cell_give_the_straight_leg():
+    c = _island_chart()
+    r = plan_route(c, (510.0, 510.0), (530.0, 520.0))  # both in the 50 m cell at (500, 500)
+    assert len(r.waypoints) == 2
+    np.testing.assert_allclose(r.waypoints, [(510.0, 510.0), (530.0, 520.0)])
+    assert r.length_m == pytest.approx(np.hypot(20.0, 10.0))

@@ -186,7 +186,8 @@ def plan_route(
     res = astar(blocked, ends["start"], ends["goal"])
     if res is None:
         raise PlanningError(
-            f"no route from start {tuple(np.round(start_xy))} to goal {tuple(np.round(goal_xy))} m "
+            f"no route from start ({start_xy[0]:.0f}, {start_xy[1]:.0f}) to goal "
+            f"({goal_xy[0]:.0f}, {goal_xy[1]:.0f}) m "
             f"keeping {safe_distance_m:.0f} m from land and forbidden water on {chart.name!r}"
         )
     cells = res.cells
@@ -194,6 +195,8 @@ def plan_route(
     pts = np.column_stack([xs, ys])
     corner_idx = _corners(cells)
     candidates = pts[corner_idx].copy()
+    if len(candidates) == 1:  # start and goal share a cell: the route is the straight leg
+        candidates = np.vstack([candidates, candidates])
     candidates[0] = start_xy
     candidates[-1] = goal_xy
     wps = prune(candidates, blocked, chart.origin_xy_m, chart.cell_m)
