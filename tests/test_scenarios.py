@@ -345,3 +345,84 @@ def test_scenario_dir_has_a_readme_describing_the_schema():
     text = (SCENARIO_DIR / "README.md").read_text()
     for word in ("bearing_deg", "aspect_deg", "tcpa_min", "dcpa_nm", "open_sea", "behaviour"):
         assert word in text
+
+
+def _target_at(name, north_m, east_m, **extra):
+    return {
+        "name": name,
+        "behaviour": "constant_course",
+        "speed_kn": 10,
+        "position": {"north_m": north_m, "east_m": east_m},
+        "course_deg": 270,
+        **extra,
+    }
+
+
+@pytest.mark.parametrize(
+    "targets, problem",
+    [
+        ([_target_at("ts01", 0, 0)], "target 'ts01' starts 0 m from own ship"),
+        ([_target_at("ts01", 0, 20)], "target 'ts01' starts 20 m from own ship"),
+        (
+            [_target_at("ts01", 5000, 3000), _target_at("ts02", 5000, 3000)],
+            "target 'ts02' starts 0 m from target 'ts01'",
+        ),
+    ],
+)
+def test_ships_starting_on_top_of_each_other_are_refused(tmp_path, targets, problem):
+    # Before: the file loaded and the episode ended in a collision at its first step.
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario({**BASE, "targets": targets}, path=tmp_path / "s.toml")
+    msg = str(info.value)
+    assert str(tmp_path / "s.toml") in msg and problem in msg and "at least 232 m" in msg, msg
+
+
+@pytest.mark.parametrize(
+    "extra, key",
+    [
+        ({"behaviour": "route", "route": [{"north_m": 5000, "east_m": 3000}]}, "route[0]"),
+        ({"behaviour": "policy", "goal": {"north_m": 5000, "east_m": 3000}}, "goal"),
+    ],
+)
+def test_a_target_route_or_goal_on_its_own_start_is_refused(extra, key):
+    # Before: the route loaded; the policy goal was a raw ValueError when the task was built.
+    tgt = _target_at("ts01", 5000, 3000, **extra)
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario({**BASE, "targets": [tgt]})
+    assert f"targets[0].{key}: (5000, 3000) m repeats the point before it" in str(info.value)
+
+
+def _lake_chart():
+    """Open-sea sized toy chart (BASE's bounds) with a closed ring of land round a lake at
+    (north, east) = (0, 5 km)."""
+    from shapely.geometry import Point
+
+    ring = Point(5000, 0).buffer(2500).difference(Point(5000, 0).buffer(1500))
+    half = nm_to_m(10)
+    return chart.Chart.from_geometry(
+        "lake", bounds_xy=(-half, -half, half, half), cell_m=100.0, land=ring, forbidden=ring
+    )
+
+
+def test_a_straight_leg_over_land_is_refused_naming_the_key():
+    from smasv_mj.traffic.scenario import check_on_chart
+
+    # Before: own ship got the straight start-goal leg through the land and ran aground.
+    sc = parse_scenario({**BASE, "own": {**BASE["own"], "goal": {"north_m": 0, "east_m": 5000}}})
+    with pytest.raises(ScenarioError, match=r"own\.goal: the straight leg .* crosses land"):
+        check_on_chart(sc, _lake_chart())
+    tgt = _target_at("ts01", 5000, 0, behaviour="route", route=[{"north_m": -5000, "east_m": 5000}])
+    sc = parse_scenario({**BASE, "targets": [tgt]})
+    with pytest.raises(ScenarioError, match=r"targets\[0\]\.route\[0\]: the straight leg"):
+        check_on_chart(sc, _lake_chart())
+    check_on_chart(parse_scenario(BASE), _lake_chart())  # north-bound leg: clear of the lake
+
+
+def test_a_target_goal_with_no_route_to_it_is_a_scenario_error(tmp_path):
+    from smasv_mj.tasks.scenario_adapter import target_plans
+
+    # Before: a raw PlanningError from the A* when the task was built.
+    tgt = _target_at("ts01", 5000, 0, behaviour="policy", goal={"north_m": 0, "east_m": 5000})
+    sc = parse_scenario({**BASE, "targets": [tgt]}, path=tmp_path / "lake.toml")
+    with pytest.raises(ScenarioError, match=r"lake\.toml: targets\[0\] \(ts01\)\.goal: no route"):
+        target_plans(sc, _lake_chart())

@@ -23,6 +23,10 @@ def scenario_chart(scenario):
     return _chart(scenario)
 
 
+def _file(scenario) -> str:
+    return str(scenario.path) if scenario.path is not None else f"<{scenario.name}>"
+
+
 def _xy(ne) -> tuple[float, float]:
     return float(ne[1]), float(ne[0])
 
@@ -37,16 +41,22 @@ def _leg_to_edge(chart, start_xy, heading) -> np.ndarray:
 
 def target_plans(scenario, chart) -> list[ShipPlan]:
     """One :class:`ShipPlan` per scenario target ship, with its behaviour (None = policy)."""
+    from smasv_mj.planning import PlanningError
     from smasv_mj.planning import plan_route as plan
-    from smasv_mj.traffic import make_behaviour
+    from smasv_mj.traffic import ScenarioError, make_behaviour
 
     plans = []
-    for t in scenario.targets:
+    for i, t in enumerate(scenario.targets):
         start = (t.initial.east, t.initial.north)
         if t.route:
             waypoints = np.array([start, *(_xy(p) for p in t.route)], dtype=float)
         elif t.goal is not None:
-            waypoints = plan(chart, start, _xy(t.goal)).waypoints
+            try:
+                waypoints = plan(chart, start, _xy(t.goal)).waypoints
+            except PlanningError as exc:
+                raise ScenarioError(
+                    f"{_file(scenario)}: targets[{i}] ({t.name}).goal: {exc}"
+                ) from None
         else:
             waypoints = _leg_to_edge(chart, start, t.initial.heading)
         behaviour = None if t.behaviour == "policy" else make_behaviour(t)

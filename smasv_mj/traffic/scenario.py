@@ -25,7 +25,7 @@ from smasv_mj.colregs import SAFE_DISTANCE_M, Encounter, ShipState, cpa, relativ
 from smasv_mj.inputs import InputError, read_toml
 from smasv_mj.resources import data_dir
 from smasv_mj.traffic import placement
-from smasv_mj.traffic.autopilot import HeadingAutopilot
+from smasv_mj.traffic.autopilot import HULL_LENGTH_M, HeadingAutopilot
 from smasv_mj.traffic.behaviours import (
     Behaviour,
     ConstantCourse,
@@ -76,6 +76,9 @@ MIN_START_GOAL_M = NAUTICAL_MILE_M * 0.1
 the goal counts as reached before the first step."""
 _MIN_LEG_M = 1.0
 """Shortest leg between consecutive route points, m (a repeated point is a typo)."""
+MIN_START_SEPARATION_M = 2.0 * HULL_LENGTH_M
+"""Closest two ships (own ship and targets) may start, m: two hull lengths. Closer, the hulls
+touch or overlap before the first decision and the episode is a collision at its first step."""
 
 
 class ScenarioError(InputError):
@@ -459,6 +462,31 @@ def _check_placements(
                 f"{d:.0f} m from the start; allowed at least {MIN_START_GOAL_M:.0f} m "
                 "(the goal radius, 0.1 nm)",
             )
+    ships = [("own ship", start)]
+    ships += [(f"target {t.name!r}", (t.initial.north, t.initial.east)) for t in targets]
+    for i, (a, pa) in enumerate(ships):
+        for b, pb in ships[i + 1 :]:
+            d = math.dist(pa, pb)
+            if d < MIN_START_SEPARATION_M:
+                key = "targets" if a == "own ship" else f"targets[{i - 1}]"
+                raise top.err(
+                    key,
+                    f"{b} starts {d:.0f} m from {a}; allowed at least "
+                    f"{MIN_START_SEPARATION_M:.0f} m (two hull lengths: closer, the hulls "
+                    "touch before the first decision)",
+                )
+    for i, t in enumerate(targets):
+        where = _Table({}, f"targets[{i}]", top.file)
+        onward = t.route or ((t.goal,) if t.goal is not None else ())
+        pts = ((t.initial.north, t.initial.east), *onward)
+        for j in range(1, len(pts)):
+            if math.dist(pts[j - 1], pts[j]) < _MIN_LEG_M:
+                key = f"route[{j - 1}]" if t.route else "goal"
+                raise where.err(
+                    key,
+                    f"({pts[j][0]:.0f}, {pts[j][1]:.0f}) m repeats the point before it "
+                    f"(the target's start for the first); legs must be >= {_MIN_LEG_M} m",
+                )
     for i, o in enumerate(obstacles):
         where = _Table({}, f"obstacles[{i}]", top.file)
         ships = [("own ship's start", start), ("own ship's goal", own.goal)]
@@ -692,3 +720,35 @@ def check_on_chart(scenario: Scenario, chart) -> None:
             where(f"targets[{i}].goal", t.goal)
     for i, o in enumerate(scenario.obstacles):
         where(f"obstacles[{i}]", (o.north, o.east), water=False)
+    # Own ship and route-following targets sail straight legs between their points: a leg over
+    # land would run the ship aground however well it is steered.
+    import numpy as np
+
+    from smasv_mj.planning.route import line_of_sight
+
+    blocked = np.asarray(chart.grid, dtype=bool)
+
+    def legs(key: str, start, route) -> None:
+        pts = (start, *route)
+        for j in range(1, len(pts)):
+            (n0, e0), (n1, e1) = pts[j - 1], pts[j]
+            if not line_of_sight(blocked, (e0, n0), (e1, n1), chart.origin_xy_m, chart.cell_m):
+                raise ScenarioError(
+                    f"{file}: {key(j - 1)}: the straight leg from (north, east) = ({n0:.0f}, "
+                    f"{e0:.0f}) m to ({n1:.0f}, {e1:.0f}) m crosses land or forbidden water of "
+                    f"{scenario.chart!r}; add route points that go round it"
+                )
+
+    if not own.start_from_chart:
+        legs(
+            lambda j: "own.goal" if len(own.route) == 1 else f"own.route[{j}]",
+            (own.initial.north, own.initial.east),
+            own.route,
+        )
+    for i, t in enumerate(scenario.targets):
+        if t.route:
+            legs(
+                lambda j, i=i: f"targets[{i}].route[{j}]",
+                (t.initial.north, t.initial.east),
+                t.route,
+            )
