@@ -386,3 +386,27 @@ def test_target_distance_saturates_where_env_train_legs_end():
     d = np.hypot(*(long_leg.task.virtual_target() - long_leg.physics.position_xy("own")))
     scale = long_leg.task.config.position_scale_m
     assert d / scale > TARGET_DISTANCE_CAP and target[0] == TARGET_DISTANCE_CAP
+
+
+@pytest.mark.parametrize(
+    "option, message",
+    [
+        # Before: "no" (a non-empty string) silently switched the speed action on.
+        ({"speed_action": "no"}, "TaskConfig.speed_action must be true or false, got str 'no'"),
+        ({"traffic_contacts": "off"}, "TaskConfig.traffic_contacts must be true or false"),
+        # Before: AttributeError deep in the reward ('int' object has no attribute ...).
+        ({"reward": 5}, "TaskConfig.reward must be a table of RewardWeights fields, got int 5"),
+        # Before: TypeErrors ("cannot unpack non-iterable int", "'<=' not supported").
+        ({"unknown_obstacles": 5}, "TaskConfig.unknown_obstacles must be a list of 2 integers"),
+        ({"unknown_obstacles": [0, 1, 2]}, "must be a list of 2 integers, got list [0, 1, 2]"),
+        ({"goal_radius_m": "5"}, "TaskConfig.goal_radius_m must be a number, got str '5'"),
+        ({"unknown_obstacle_radius_m": [True, 3.0]}, "must be a list of 2 numbers"),
+        ({"traffic_kinds": "head_on"}, "TaskConfig.traffic_kinds must be a list of strings"),
+    ],
+)
+def test_task_options_of_the_wrong_type_are_refused_naming_the_field(option, message):
+    from smasv_mj.tasks.config import TaskConfig
+
+    with pytest.raises(ValueError) as info:
+        TaskConfig(**option)
+    assert message in str(info.value), str(info.value)

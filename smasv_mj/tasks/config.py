@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields
+
+import numpy as np
 
 from smasv_mj.hydro.parameters import LENGTH_M
 from smasv_mj.tasks.reward import RewardWeights
@@ -20,6 +23,40 @@ hull's extent along the beam: the lidar's near field, where 0-100 m is 0-0.015 o
 radius, spread over 1-0.42), the body-frame velocity, the rudder angle and the heading
 error. The default is chosen by measurement (README).
 """
+
+
+_NUMBERS = {"int": ("integers", "an integer"), "float": ("numbers", "a number")}
+
+
+def _is_number(x, kind: str) -> bool:
+    if isinstance(x, (bool, np.bool_)):
+        return False
+    return isinstance(x, numbers.Integral if kind == "int" else numbers.Real)
+
+
+def _check_type(name: str, annotation: str, value) -> None:
+    """ValueError naming ``TaskConfig.name`` unless ``value`` has the field's type: a bool for
+    a bool (a string such as ``"no"`` would switch a flag on), a number (not a bool) for a
+    number, a list or tuple of the right length and element type for a tuple."""
+    ok = True
+    if annotation == "bool":
+        ok, want = isinstance(value, (bool, np.bool_)), "true or false"
+    elif annotation in ("int", "float"):
+        ok, want = _is_number(value, annotation), _NUMBERS[annotation][1]
+    elif annotation == "str":
+        ok, want = isinstance(value, str), "a string"
+    elif annotation == "RewardWeights":
+        ok, want = isinstance(value, RewardWeights), "a table of RewardWeights fields"
+    elif annotation.startswith("tuple["):
+        parts = [p.strip() for p in annotation[len("tuple[") : -1].split(",")]
+        kind = parts[0]
+        n = None if parts[-1] == "..." else len(parts)
+        count = f"{n} " if n is not None else ""
+        want = f"a list of {count}{'strings' if kind == 'str' else _NUMBERS[kind][0]}"
+        ok = isinstance(value, (list, tuple)) and (n is None or len(value) == n)
+        ok = ok and all(isinstance(x, str) if kind == "str" else _is_number(x, kind) for x in value)
+    if not ok:
+        raise ValueError(f"TaskConfig.{name} must be {want}, got {type(value).__name__} {value!r}")
 
 
 @dataclass(frozen=True)
@@ -47,6 +84,8 @@ class TaskConfig:
     reward: RewardWeights = field(default_factory=RewardWeights)
 
     def __post_init__(self):
+        for f in fields(self):  # before any value is compared: a string is never a number
+            _check_type(f.name, f.type, getattr(self, f.name))
         if self.observation not in OBSERVATION_VARIANTS:
             raise ValueError(
                 f"TaskConfig.observation must be one of {OBSERVATION_VARIANTS}, "
