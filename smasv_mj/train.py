@@ -235,6 +235,8 @@ def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, obje
     tables = {k: v for k, v in file.items() if isinstance(v, dict)}
     if "task_options" in tables:
         run_values["task_options"] = tables.pop("task_options")
+    # The flags on their own first: a bad flag value is named as the flag's, not the file's.
+    config_from_dict(RunConfig, overrides, "command-line flags")
     run_values.update(overrides)
     run = config_from_dict(RunConfig, run_values, where)
     check_task_name(run.task, f"{where}: task" if "task" not in overrides else "--task")
@@ -253,6 +255,34 @@ def build_configs(config: Path | None, overrides: dict) -> tuple[RunConfig, obje
     _, cfg_cls = ALGOS[run.algo]
     algo_cfg = config_from_dict(cfg_cls, tables.get(run.algo, {}), f"{where}[{run.algo}]")
     return run, algo_cfg
+
+
+RUN_FILES = (
+    "checkpoint.pt",
+    "policy.pt",
+    "config.toml",
+    "command.txt",
+    "episodes.csv",
+    "eval.csv",
+    "snapshots",
+    "tb",
+)
+"""What a run writes in its folder (a new run there would overwrite or mix with them)."""
+
+
+def check_new_run_dir(run_dir: Path) -> None:
+    """ConfigError unless ``run_dir`` can take a new run: it does not exist, or is a folder
+    holding none of the files a run writes (``RUN_FILES``), so that nothing saved is lost."""
+    if run_dir.exists() and not run_dir.is_dir():
+        raise ConfigError(f"{run_dir}: --run-dir is an existing file, not a folder")
+    if (run_dir / "checkpoint.pt").exists():
+        raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir}")
+    held = [name for name in RUN_FILES if (run_dir / name).exists()]
+    if held:
+        raise ConfigError(
+            f"{run_dir} already holds {', '.join(held)} from another run, which a new run "
+            "would overwrite; give a new --run-dir"
+        )
 
 
 def resolve_resume(args: argparse.Namespace) -> tuple[RunConfig, object, dict, RunConfig]:
@@ -324,8 +354,7 @@ def main(argv: list[str] | None = None) -> int:
             run, algo_cfg = resolve(args)
             ckpt, saved = None, None
             run_dir = args.run_dir or default_run_dir(run.task, run.algo, run.seed)
-            if (Path(run_dir) / "checkpoint.pt").exists():
-                raise ConfigError(f"{run_dir} already holds a run; use --resume {run_dir}")
+            check_new_run_dir(Path(run_dir))
         trainer = Trainer(
             run, algo_cfg, Path(run_dir), command=command, resume=ckpt, saved_run=saved
         )

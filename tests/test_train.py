@@ -336,6 +336,8 @@ def test_task_options_table_reaches_the_environment_and_round_trips(tmp_path):
     [
         ("env_train", "rudder_gain = 3\n", "unknown task option"),
         ("env_train", "reward = {clearance = 5.0}\n", "clearance must be <= 0"),
+        ("env_train", "reward = 5\n", "TaskConfig.reward must be a table"),  # was AttributeError
+        ("env_train", 'speed_action = "no"\n', "speed_action must be true or false"),
         ("gym:Pendulum-v1", "unknown_obstacles = [1, 1]\n", "are for smasv_mj tasks"),
     ],
 )
@@ -385,3 +387,55 @@ def test_a_bad_algorithm_flag_exits_2_naming_it(algo, flag, value, message, tmp_
     argv = ["--config", str(cfg), "--run-dir", str(tmp_path / "run"), flag, value]
     assert main(argv) == 2
     assert re.search(message, capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("held", ["policy.pt", "config.toml", "episodes.csv", "snapshots"])
+def test_a_new_run_never_overwrites_another_runs_files(held, tmp_path, capsys):
+    from smasv_mj.train import main
+
+    # Before: only checkpoint.pt was looked for; a folder holding a run's policy.pt or
+    # config.toml (say, a run whose checkpoint was deleted) got them overwritten.
+    run_dir = tmp_path / "old_run"
+    run_dir.mkdir()
+    target = run_dir / held
+    if held == "snapshots":
+        target.mkdir()
+    else:
+        target.write_bytes(b"saved by an earlier run")
+    cfg = write_config(tmp_path, "sac", "total_steps = 50\n")
+    assert main(["--config", str(cfg), "--run-dir", str(run_dir), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"{run_dir} already holds {held}" in err and "give a new --run-dir" in err, err
+    assert sorted(p.name for p in run_dir.iterdir()) == [held]
+    if held != "snapshots":
+        assert target.read_bytes() == b"saved by an earlier run"
+
+
+def test_a_run_dir_that_is_a_file_exits_2_naming_it(tmp_path):
+    # Before: a raw FileExistsError traceback from mkdir.
+    path = tmp_path / "notes.txt"
+    path.write_text("keep me")
+    cfg = write_config(tmp_path, "sac", "total_steps = 50\n")
+    done = train("--config", str(cfg), "--run-dir", str(path))
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    assert f"{path}: --run-dir is an existing file, not a folder" in done.stderr
+    assert path.read_text() == "keep me"
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--total-steps", "-5"], "command-line flags.total_steps = -5: out of range"),
+        (["--seed", "-1"], "command-line flags: seed must be in"),
+        (["--log-every", "0"], "command-line flags: log_every must be >= 1"),
+    ],
+)
+def test_a_bad_run_flag_is_named_as_the_flag_not_the_config_file(flags, message, tmp_path, capsys):
+    from smasv_mj.train import main
+
+    # Before: the value typed on the command line was blamed on the --config file.
+    cfg = write_config(tmp_path, "sac")
+    assert main(["--config", str(cfg), "--run-dir", str(tmp_path / "run"), *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err and str(cfg) not in err, err
