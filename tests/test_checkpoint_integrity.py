@@ -345,3 +345,52 @@ def test_a_checkpoint_from_before_checksums_still_loads_with_a_note(run_dir, cap
     torch.save(ck, run_dir / "checkpoint.pt")
     with pytest.raises(CheckpointError, match="global_step = -1"):
         load_checkpoint(run_dir)
+
+
+# --- a sound policy file that does not fit its task -------------------------------------------
+def _edited_shipped_policy(tmp_path: Path, name: str, **edits) -> Path:
+    from smasv_mj.agents.policy import PRETRAINED_DIR, PRETRAINED_FILES
+
+    meta = torch.load(
+        PRETRAINED_DIR / PRETRAINED_FILES["pretrained-static"],
+        map_location="cpu",
+        weights_only=False,
+    )
+    meta.pop(DIGEST_KEY, None)
+    meta.update(edits)
+    path = tmp_path / name
+    torch.save(meta, path)
+    return path
+
+
+def test_a_policy_reading_channels_the_task_lacks_is_an_error_naming_the_file(tmp_path):
+    from smasv_mj.agents.policy import ObservationMismatchError
+
+    # Before: a raw KeyError traceback from the first decision (render, evaluate).
+    path = _edited_shipped_policy(tmp_path, "odd_keys.pt", obs_keys=["nope"])
+    policy = load_policy(path)
+    with pytest.raises(CheckpointError) as info:
+        policy({"target": np.zeros(3), "lidar": np.zeros(24)})
+    assert isinstance(info.value, (KeyError, ObservationMismatchError))
+    assert str(info.value).startswith(f"{path}: observation lacks key(s) ['nope']")
+    with pytest.raises(CheckpointError, match=r"odd_keys\.pt: observation has 4 numbers, the"):
+        policy(np.zeros(4))
+    out = _cli("smasv_mj.render", "env_train_fixed", "--policy", str(path), "--max-steps", "2",
+               "--out", str(tmp_path / "v.gif"))  # fmt: skip
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr[-3000:]
+    assert f"{path}: observation lacks key(s) ['nope']" in out.stderr
+
+
+@pytest.mark.parametrize(
+    "options, needle",
+    [
+        ([1], "argument after ** must be a mapping"),  # was a raw TypeError
+        ({"colour": 5}, "unknown task option(s) ['colour']"),  # was a raw ValueError
+        ({"reward": 5}, "TaskConfig.reward must be a table"),  # was a raw AttributeError
+    ],
+)
+def test_export_reevaluating_a_policy_with_bad_task_options_exits_2(tmp_path, options, needle):
+    path = _edited_shipped_policy(tmp_path, "opts.pt", task_options=options)
+    out = _cli("smasv_mj.agents.export", "--policy", str(path), "--evaluate-only",
+               "--episodes", "1")  # fmt: skip
+    _one_error_line(out, f"{path}: task 'env_train' with task_options", needle)

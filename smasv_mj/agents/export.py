@@ -23,6 +23,7 @@ from pathlib import Path
 
 from smasv_mj.agents.evaluation_stats import episode_row, summarize
 from smasv_mj.cli import command_line
+from smasv_mj.inputs import InputError
 
 _STACK = (
     "torch",
@@ -84,6 +85,10 @@ def task_conditions(env) -> str:
     return getattr(env.unwrapped, "episode_conditions", None) or "a gymnasium environment"
 
 
+class TaskOptionsError(InputError):
+    """The task options given to :func:`evaluate_policy` do not build its environment."""
+
+
 def evaluate_policy(
     policy: Policy,
     task: str,
@@ -98,7 +103,11 @@ def evaluate_policy(
     episode ``i`` is seeded ``episode_seed(seed, i, stream)``. ``stats["per_episode"]`` lists
     every episode's outcome."""
     _load_stack()
-    env = make_env(task, seed=seed, **(task_options or {}))
+    try:
+        env = make_env(task, seed=seed, **(task_options or {}))
+    except (ValueError, TypeError, AttributeError) as exc:
+        # ``task_options`` read from a file (a policy's, a run's): one line naming them.
+        raise TaskOptionsError(f"task {task!r} with task_options {task_options!r}: {exc}") from None
     if hasattr(policy, "adapted_to"):
         policy = policy.adapted_to(env)
     rows, safe_distance_m = [], None
@@ -172,16 +181,19 @@ def _evaluate_policy_file(p: argparse.ArgumentParser, args) -> int:
     seed = int(seed)
     # Another task than the recorded one gets its own registered defaults, not the file's.
     options = (meta.get("task_options") or {}) if task == meta.get("task") else {}
-    stats, per_episode, eval_s = _timed_evaluation(
-        args.json,
-        {"policy": str(args.policy), "task": task, "seed": seed},
-        policy,
-        task,
-        args.episodes,
-        seed,
-        options,
-        args.seed_stream,
-    )
+    try:
+        stats, per_episode, eval_s = _timed_evaluation(
+            args.json,
+            {"policy": str(args.policy), "task": task, "seed": seed},
+            policy,
+            task,
+            args.episodes,
+            seed,
+            options,
+            args.seed_stream,
+        )
+    except TaskOptionsError as exc:
+        raise CheckpointError(f"{getattr(policy, 'source', args.policy)}: {exc}") from None
     _print_evaluation(str(args.policy), stats, per_episode, eval_s)
     return 0
 

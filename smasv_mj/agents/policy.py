@@ -26,7 +26,14 @@ from smasv_mj.agents.checkpoint import (
 )
 from smasv_mj.agents.networks import DeterministicActor, GaussianActor, SquashedGaussianActor
 
-__all__ = ["CHECKPOINT_FORMAT", "POLICY_FORMAT", "Policy", "load_policy", "PRETRAINED_PATH"]
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "POLICY_FORMAT",
+    "ObservationMismatchError",
+    "Policy",
+    "load_policy",
+    "PRETRAINED_PATH",
+]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 PRETRAINED_FILES = {
@@ -44,6 +51,13 @@ _ACTORS = {
 }
 
 
+class ObservationMismatchError(CheckpointError, KeyError):
+    """A policy file that reads observation channels (or a size) the task does not give; a
+    :class:`CheckpointError` naming the file (and a ``KeyError``, as the missing-key case was)."""
+
+    __str__ = BaseException.__str__  # the message itself, not KeyError's quoted repr
+
+
 class Policy:
     """Deterministic policy: ``policy(obs) -> np.ndarray`` of shape (act_dim,) in [-1, 1].
 
@@ -56,6 +70,8 @@ class Policy:
     def __init__(
         self, meta: dict[str, Any], gate=None, manoeuvre=None, ship_free=None, open_water=None
     ):
+        self.source = "policy"
+        """What errors name: the file ``load_policy`` read it from."""
         p = meta["policy"]
         kind = p["kind"]
         if kind not in _ACTORS:
@@ -123,13 +139,17 @@ class Policy:
             keys = self.obs_keys if self.obs_keys is not None else list(obs.keys())
             missing = [k for k in keys if k not in obs]
             if missing:
-                raise KeyError(f"observation lacks key(s) {missing}; policy expects {keys}")
+                raise ObservationMismatchError(
+                    f"{self.source}: observation lacks key(s) {missing}; policy expects {keys} "
+                    f"(the task gives {list(obs.keys())})"
+                )
             flat = np.concatenate([np.asarray(obs[k], np.float32).ravel() for k in keys])
         else:
             flat = np.asarray(obs, np.float32).ravel()
         if flat.shape[0] != self.obs_dim:
-            raise ValueError(
-                f"observation has {flat.shape[0]} numbers, the policy expects {self.obs_dim}"
+            raise ObservationMismatchError(
+                f"{self.source}: observation has {flat.shape[0]} numbers, the policy expects "
+                f"{self.obs_dim} (obs_dim): it was trained on another task's observation"
             )
         return flat
 
@@ -146,8 +166,9 @@ class Policy:
         try:
             index = entry_index(keys, sizes, self.obs_keys)
         except KeyError as exc:
-            raise KeyError(
-                f"observation lacks key(s) {exc.args[0]}; policy expects {self.obs_keys}"
+            raise ObservationMismatchError(
+                f"{self.source}: observation lacks key(s) {exc.args[0]}; policy expects "
+                f"{self.obs_keys} (the task gives {list(keys)})"
             ) from None
         policy = self
 
@@ -261,7 +282,7 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     try:
-        return Policy(
+        policy = Policy(
             meta, gate=gate, manoeuvre=manoeuvre, ship_free=ship_free, open_water=open_water
         )
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
@@ -270,3 +291,5 @@ def load_policy(source: str | Path = "pretrained") -> Policy:
         raise CheckpointError(
             f"{path}: the weights do not fit the recorded actor: {detail}"
         ) from None
+    policy.source = str(path)
+    return policy
