@@ -53,6 +53,7 @@ import argparse
 import enum
 import json
 import math
+import os
 import sys
 import tempfile
 import time
@@ -527,6 +528,23 @@ def _subset(spec: str | None, default) -> tuple[str, ...]:
     return tuple(name.strip() for name in spec.split(",") if name.strip())
 
 
+def check_output_path(path: Path, flag: str, *, folder: bool) -> None:
+    """ValueError naming ``flag`` unless ``path`` can be written (a folder with ``folder``, else
+    a file): checked before any episode runs, so that a long evaluation is never lost to an
+    output path that cannot take it."""
+    if folder:
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{flag} {path}: is an existing file; give a folder")
+        return
+    if path.is_dir():
+        raise ValueError(f"{flag} {path}: is a folder; give a file name")
+    parent = next((p for p in (path.parent, *path.parent.parents) if p.exists()), Path("."))
+    if not parent.is_dir():
+        raise ValueError(f"{flag} {path}: {parent} is an existing file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {path}: the folder {parent} is not writable")
+
+
 def evaluate(args, log=print) -> dict:
     from smasv_mj.evaluation import policy_source
 
@@ -551,6 +569,7 @@ def evaluate(args, log=print) -> dict:
     multi = _subset(args.multi, MULTI_SHIP_SCENARIOS)
     if not (areas or colregs or multi):
         raise ValueError("--areas, --colregs and --multi are all 'none': nothing to evaluate")
+    check_output_path(args.out, "--out", folder=True)
     source = policy_source(args.policy, seed=args.seed)
     _one_torch_thread()
     out: Path = args.out
@@ -628,6 +647,8 @@ def battery(args, log=print) -> dict:
     from smasv_mj.evaluation.battery import battery_episodes, report_markdown, run_battery
 
     battery_episodes(args.per_type, args.seed)  # a bad --per-type fails before the policy loads
+    if args.json is not None:
+        check_output_path(args.json, "--json", folder=False)
     source = policy_source(args.policy, seed=args.seed)
     _one_torch_thread()
     log(f"COLREG battery: {args.per_type} episode(s) per type, seed {args.seed}, {source.label}")

@@ -325,3 +325,38 @@ def test_policy_driven_targets_get_their_own_observation_in_the_policys_layout()
             for k in own_keys:
                 np.testing.assert_array_equal(obs[k], expected[k])
         assert not np.allclose(seen[ship][0][0]["position"], seen["own"][0][0]["position"])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        # Before: the whole battery ran, then writing --json failed ("Is a directory").
+        (["--battery", "colregs", "--per-type", "1", "--json", "{tmp}"], "is a folder"),
+        (
+            ["--battery", "colregs", "--per-type", "1", "--json", "{tmp}/notes.txt/b.json"],
+            "notes.txt is an existing file, not a folder",
+        ),
+        # Before: a raw FileExistsError traceback from mkdir.
+        (
+            ["--quick", "--areas", "none", "--multi", "none", "--out", "{tmp}/notes.txt"],
+            "--out {tmp}/notes.txt: is an existing file",
+        ),  # fmt: skip
+    ],
+)
+def test_output_paths_that_cannot_be_written_are_refused_before_any_episode(
+    tmp_path, monkeypatch, capsys, argv, message
+):
+    import smasv_mj.evaluation.battery as battery_module
+    from smasv_mj.evaluate import main
+
+    (tmp_path / "notes.txt").write_text("keep me")
+
+    def no_episodes(*args, **kwargs):
+        raise AssertionError("an episode ran before the output path was checked")
+
+    monkeypatch.setattr(battery_module, "run_battery", no_episodes)
+    monkeypatch.setattr("smasv_mj.evaluation.policy_source", no_episodes)
+    argv = ["--policy", "autopilot", *(a.replace("{tmp}", str(tmp_path)) for a in argv)]
+    assert main(argv) == 2
+    assert message.replace("{tmp}", str(tmp_path)) in capsys.readouterr().err
+    assert (tmp_path / "notes.txt").read_text() == "keep me"
