@@ -177,6 +177,34 @@ def test_legs_on_chesapeake_start_and_end_on_free_water_at_the_asked_distance():
     assert sc["own"]["start"]["east_m"] == legs[0].start_xy[0]
 
 
+def test_a_leg_episode_sails_its_a_star_route_not_the_straight_line_to_its_goal(tmp_path):
+    """A scenario file's own ship sails straight between the points it is given: a leg written
+    with its goal alone sent the ship across the land its A* route goes round."""
+    from smasv_mj.chart import load
+    from smasv_mj.evaluation.legs import leg_scenario, sample_leg
+    from smasv_mj.evaluation.scenario_files import write_scenario
+    from smasv_mj.planning.route import line_of_sight
+    from smasv_mj.tasks.config import TaskConfig
+    from smasv_mj.tasks.worlds import scenario_world
+
+    chart = load("chesapeake")
+    blocked = np.asarray(chart.grid, dtype=bool)
+    rng = np.random.default_rng(3)
+    bends = 0
+    for i in range(4):
+        leg = sample_leg(chart, rng, (nm_to_m(10.0), nm_to_m(30.0)))
+        path = write_scenario(leg_scenario("chesapeake", leg, f"leg{i}"), tmp_path, f"leg{i}")
+        world = scenario_world(str(path), TaskConfig())
+        w = np.asarray(world.own.waypoints, float)
+        assert np.allclose(w[0], leg.start_xy) and np.allclose(w[-1], leg.goal_xy)
+        assert np.allclose(w[1:], leg.waypoints_xy)
+        assert world.route_length_m == pytest.approx(leg.route_length_m, rel=1e-9)
+        for a, b in zip(w[:-1], w[1:], strict=True):
+            assert line_of_sight(blocked, tuple(a), tuple(b), chart.origin_xy_m, chart.cell_m)
+        bends += len(w) > 2
+    assert bends >= 2  # the bay bends: most 10-30 nm legs need more than one straight leg
+
+
 def test_evaluate_command_line_errors_and_failed_tasks_exit_non_zero(tmp_path, capsys):
     from smasv_mj.evaluate import main
 

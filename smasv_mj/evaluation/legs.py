@@ -19,8 +19,12 @@ training task's sampler) are both free in one draw in 50 for 2-5 nm legs and one
 10-30 nm legs (Monte Carlo, 20,000 draws).
 
 The leg becomes an episode as a scenario file (:func:`leg_scenario`: the area's chart, the own
-ship's start, goal and initial heading along the first A* leg, at 12 kn); the task adds its
-unknown obstacles near the route from the episode's seed.
+ship's start, the A* route's waypoints as its ``route`` (ending at the goal) and its initial
+heading along the first A* leg, at 12 kn); the task adds its unknown obstacles near the route
+from the episode's seed. The route must be written out: a scenario file's own ship sails
+straight legs between the points it is given, so a file with the goal alone would send it
+across whatever land lies between (until 2026-12-22 the legs were written that way: on the
+legs whose A* route bends, the ship was steered at the land; see the README).
 """
 
 from __future__ import annotations
@@ -53,6 +57,8 @@ class Leg:
     heading_rad: float  # NED course of the route's first leg
     route_length_m: float
     straight_m: float
+    waypoints_xy: tuple[tuple[float, float], ...] = ()
+    """The A* route after the start, world x, y, m; the last point is the goal."""
 
 
 def inflated_grid(chart, safe_distance_m: float = SAFE_DISTANCE_M) -> np.ndarray:
@@ -117,6 +123,7 @@ def sample_leg(
             heading,
             float(route.length_m),
             float(np.hypot(*(goal - start))),
+            tuple((float(x), float(y)) for x, y in w[1:]),
         )
     raise LegError(
         f"no {m_to_nm(lo):.0f}-{m_to_nm(hi):.0f} nm leg on chart {chart.name!r} in {max_tries} "
@@ -125,7 +132,12 @@ def sample_leg(
 
 
 def leg_scenario(area: str, leg: Leg, name: str, speed_kn: float = 12.0) -> dict:
-    """A scenario table sailing ``leg`` on chart ``area`` (no target ship)."""
+    """A scenario table sailing ``leg`` on chart ``area`` (no target ship): the own ship's
+    ``route`` is the leg's A* waypoints (its goal alone where the leg has none)."""
+    if leg.waypoints_xy:
+        where = {"route": [{"north_m": y, "east_m": x} for x, y in leg.waypoints_xy]}
+    else:
+        where = {"goal": {"north_m": leg.goal_xy[1], "east_m": leg.goal_xy[0]}}
     return {
         "name": name,
         "description": (
@@ -135,7 +147,7 @@ def leg_scenario(area: str, leg: Leg, name: str, speed_kn: float = 12.0) -> dict
         "chart": area,
         "own": {
             "start": {"north_m": leg.start_xy[1], "east_m": leg.start_xy[0]},
-            "goal": {"north_m": leg.goal_xy[1], "east_m": leg.goal_xy[0]},
+            **where,
             "heading_deg": math.degrees(leg.heading_rad),
             "speed_kn": speed_kn,
         },
