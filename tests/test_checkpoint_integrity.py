@@ -394,3 +394,34 @@ def test_export_reevaluating_a_policy_with_bad_task_options_exits_2(tmp_path, op
     out = _cli("smasv_mj.agents.export", "--policy", str(path), "--evaluate-only",
                "--episodes", "1")  # fmt: skip
     _one_error_line(out, f"{path}: task 'env_train' with task_options", needle)
+
+
+@pytest.mark.parametrize("command", ["stand_on_gate", "open_water", "ship_free_actor"])
+@pytest.mark.parametrize("where", ["the source", "a folder"])
+def test_the_policy_file_commands_never_write_over_their_source_or_into_a_folder(
+    command, where, tmp_path, capsys
+):
+    """``python -m smasv_mj.agents.<command> IN ... OUT`` with OUT the file it reads (the copy
+    replaced its source) or a folder (an error naming a temporary file): refused, naming OUT,
+    and nothing is written."""
+    import importlib
+
+    from smasv_mj.agents.policy import PRETRAINED_DIR
+
+    traffic = tmp_path / "traffic.pt"
+    static = tmp_path / "static.pt"
+    traffic.write_bytes((PRETRAINED_DIR / "sac_env_train_traffic.pt").read_bytes())
+    static.write_bytes((PRETRAINED_DIR / "sac_env_train.pt").read_bytes())
+    before = {p: p.read_bytes() for p in (traffic, static)}
+    out = traffic if where == "the source" else tmp_path
+    sources = [str(traffic), str(static)] if command == "ship_free_actor" else [str(traffic)]
+    main = importlib.import_module(f"smasv_mj.agents.{command}").main
+    assert main([*sources, str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(out) in err and ("made from" in err if where == "the source" else "folder" in err)
+    assert {p: p.read_bytes() for p in (traffic, static)} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["static.pt", "traffic.pt"]
+    if command == "ship_free_actor":  # OUT naming the static file is refused the same way
+        assert main([str(traffic), str(static), str(static)]) == 2
+        assert "made from" in capsys.readouterr().err
+        assert static.read_bytes() == before[static]

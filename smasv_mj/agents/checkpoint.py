@@ -21,7 +21,7 @@ import math
 import os
 import struct
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +83,26 @@ def digest(obj: Mapping) -> str:
 def save_checked(obj: dict, path: str | os.PathLike) -> None:
     """``obj`` with its digest, written atomically (temporary file, fsync, rename)."""
     atomic_torch_save({**obj, DIGEST_KEY: digest(obj)}, path)
+
+
+def output_problem(out: str | os.PathLike, sources: Sequence[str | os.PathLike] = ()) -> str | None:
+    """Why a policy file cannot be written at ``out`` by a command that reads ``sources``: a
+    folder is there, or ``out`` is one of the sources (the copy would replace the file it is
+    made from, and a failed check later would leave neither). None when it can be written."""
+    out = Path(out)
+    if out.is_dir():
+        return f"{out}: is a folder; give the path of the policy file to write"
+    for source in sources:
+        source = Path(source)
+        same = out.resolve() == source.resolve()
+        if not same and out.exists() and source.exists():
+            same = os.path.samefile(out, source)
+        if same:
+            return (
+                f"{out}: is the file the copy is made from ({source}); write the copy "
+                "elsewhere (the source is left as it is)"
+            )
+    return None
 
 
 def remove_stale_temp_files(run_dir: str | os.PathLike) -> list[Path]:

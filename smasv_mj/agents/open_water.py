@@ -194,6 +194,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         DIGEST_KEY,
         CheckpointError,
         load_policy_file,
+        output_problem,
         save_checked,
     )
     from smasv_mj.agents.envs import make_env, observation_keys
@@ -217,6 +218,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         meta = load_policy_file(src)
     except (CheckpointError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    problem = output_problem(args.out, [src])
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
         return 2
     out = {k: v for k, v in meta.items() if k != DIGEST_KEY}
     if not out.get(SIZES_KEY):  # the sizes of the file's entries, from its task's layout

@@ -189,6 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         DIGEST_KEY,
         CheckpointError,
         load_policy_file,
+        output_problem,
         save_checked,
     )
     from smasv_mj.agents.policy import resolve_policy_path
@@ -216,6 +217,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         static = load_policy_file(static_path)
     except (CheckpointError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    problem = output_problem(args.out, [src, static_path])
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
         return 2
     nested = [k for k in _NESTED_KEYS if static.get(k)]
     if nested:

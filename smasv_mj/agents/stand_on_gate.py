@@ -179,7 +179,12 @@ def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m smasv_mj.agents.stand_on_gate IN OUT [--task T] [--rule-17-manoeuvre]``: a
     gated copy of IN (with the Rule 17(a)(ii) manoeuvre layer too)."""
-    from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
+    from smasv_mj.agents.checkpoint import (
+        CheckpointError,
+        load_policy_file,
+        output_problem,
+        save_checked,
+    )
     from smasv_mj.agents.envs import make_env, observation_keys
     from smasv_mj.agents.rule_17_manoeuvre import (
         GIVE_WAY_PLAN_KEY,
@@ -224,6 +229,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         meta = load_policy_file(args.source)
     except (CheckpointError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    problem = output_problem(args.out, [args.source])
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
         return 2
     lacking = [k for k in REQUIRED_KEYS if k not in (meta.get("obs_keys") or REQUIRED_KEYS)]
     if lacking:
