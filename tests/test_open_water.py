@@ -12,7 +12,12 @@ import numpy as np
 import pytest
 
 import smasv_mj
-from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
+from smasv_mj.agents.checkpoint import (
+    DIGEST_KEY,
+    CheckpointError,
+    load_policy_file,
+    save_checked,
+)
 from smasv_mj.agents.open_water import CLEAR_FOR_S, OPEN_WATER_KEY, OpenWaterAutopilot, main
 from smasv_mj.agents.policy import PRETRAINED_DIR, PRETRAINED_PATH, Policy, load_policy
 from smasv_mj.agents.stand_on_gate import SIZES_KEY
@@ -43,7 +48,10 @@ def clear(obs, beam_fraction=1.0):
 
 @pytest.fixture(scope="module")
 def shipped():
-    return load_policy_file(PRETRAINED_PATH)
+    """The shipped file without its autopilot (what ``open_water`` was added to: FW)."""
+    meta = load_policy_file(PRETRAINED_PATH)
+    assert meta.get(OPEN_WATER_KEY) is True  # pretrained carries it since 2026-12-22
+    return {k: v for k, v in meta.items() if k not in (OPEN_WATER_KEY, DIGEST_KEY)}
 
 
 def test_it_steers_the_route_bearing_only_where_the_water_has_been_open():
@@ -150,7 +158,9 @@ def test_on_open_sea_it_holds_the_route_the_static_actor_swings_off(shipped, tmp
     assert np.max(np.abs(np.degrees(psi[later]))) < 1.0  # course held within 1 deg
     assert np.max(np.abs(east)) < 30.0  # on its track within 30 m
     # The file without it (the static actor steers there): the swing this module is for.
-    t0, psi0, east0 = _open_sea_track(PRETRAINED_PATH, tmp_path)
+    without = tmp_path / "without_pilot.pt"
+    save_checked(shipped, without)
+    t0, psi0, east0 = _open_sea_track(without, tmp_path)
     assert np.max(np.degrees(psi0[t0 <= 600.0])) > 8.0
     assert np.max(np.abs(east0)) > 200.0
 

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
+from smasv_mj.agents.open_water import OPEN_WATER_KEY
 from smasv_mj.agents.policy import PRETRAINED_DIR, PRETRAINED_PATH, Policy, load_policy
 from smasv_mj.agents.ship_free_actor import SHIP_FREE_KEY, WHEN_KEY, main, ship_free_for
 from smasv_mj.tasks.colregs_teacher import ColregsTeacher
@@ -29,9 +30,11 @@ STATIC_KEYS = ["target", "lidar", "proximity", "velocity", "rudder"]
 
 @pytest.fixture(scope="module")
 def metas():
-    """(the shipped traffic-trained file without a ship-free actor, the static policy's)."""
+    """(the shipped traffic-trained file without a ship-free actor and without the open-water
+    autopilot that steers in its place in open water, the static policy's)."""
     shipped = load_policy_file(PRETRAINED_PATH)
-    ship = {k: v for k, v in shipped.items() if k not in (SHIP_FREE_KEY, WHEN_KEY)}
+    drop = (SHIP_FREE_KEY, WHEN_KEY, OPEN_WATER_KEY)
+    ship = {k: v for k, v in shipped.items() if k not in drop}
     return ship, load_policy_file(STATIC_PATH)
 
 
