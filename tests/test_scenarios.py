@@ -363,6 +363,7 @@ def _target_at(name, north_m, east_m, **extra):
     [
         ([_target_at("ts01", 0, 0)], "target 'ts01' starts 0 m from own ship"),
         ([_target_at("ts01", 0, 20)], "target 'ts01' starts 20 m from own ship"),
+        ([_target_at("ts01", 120, 0, course_deg=0)], "its hull 4 m from the other's"),
         (
             [_target_at("ts01", 5000, 3000), _target_at("ts02", 5000, 3000)],
             "target 'ts02' starts 0 m from target 'ts01'",
@@ -374,7 +375,30 @@ def test_ships_starting_on_top_of_each_other_are_refused(tmp_path, targets, prob
     with pytest.raises(ScenarioError) as info:
         parse_scenario({**BASE, "targets": targets}, path=tmp_path / "s.toml")
     msg = str(info.value)
-    assert str(tmp_path / "s.toml") in msg and problem in msg and "at least 232 m" in msg, msg
+    assert str(tmp_path / "s.toml") in msg and problem in msg and "at least 10 m" in msg, msg
+    assert f"targets[{len(targets) - 1}]" in msg
+
+
+def test_a_close_quarters_start_with_the_hulls_apart_loads_and_does_not_collide_at_once(tmp_path):
+    """Only hulls that touch (or nearly) are refused: a ship 60 m abeam, or 185 m (0.1 nm)
+    astern on the same course, is a close-quarters situation, not a bad file."""
+    import smasv_mj
+    from smasv_mj.evaluation.scenario_files import write_scenario
+    from smasv_mj.hydro.parameters import LENGTH_M, paper_hull
+    from smasv_mj.traffic.scenario import HULL_BEAM_M, HULL_LENGTH_M, hull_gap_m
+
+    assert (HULL_LENGTH_M, HULL_BEAM_M) == (LENGTH_M, paper_hull().beam_m)
+    assert hull_gap_m((0, 0), 0.0, (0, 60), 0.0) == pytest.approx(42.0)
+    assert hull_gap_m((0, 0), 0.0, (0, 0), 1.0) == 0.0
+    abeam = _target_at("ts01", 0, 60, course_deg=0)
+    astern = _target_at("ts01", -185, 0, course_deg=0)
+    for target in (abeam, astern):
+        data = {**BASE, "name": "cq", "targets": [target]}
+        sc = parse_scenario(data, path=tmp_path / "s.toml")
+        assert sc.targets[0].name == "ts01"
+        env = smasv_mj.load(str(write_scenario(data, tmp_path, "cq")))
+        env.reset()
+        assert not env.step([0.0]).last()
 
 
 @pytest.mark.parametrize(

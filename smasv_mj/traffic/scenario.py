@@ -76,9 +76,58 @@ MIN_START_GOAL_M = NAUTICAL_MILE_M * 0.1
 the goal counts as reached before the first step."""
 _MIN_LEG_M = 1.0
 """Shortest leg between consecutive route points, m (a repeated point is a typo)."""
-MIN_START_SEPARATION_M = 2.0 * HULL_LENGTH_M
-"""Closest two ships (own ship and targets) may start, m: two hull lengths. Closer, the hulls
-touch or overlap before the first decision and the episode is a collision at its first step."""
+START_CLEARANCE_M = 10.0
+"""Least gap between two ships' hull footprints at their start, m. Where the footprints (the
+hull's length by its beam, at the start heading) overlap or nearly touch, the episode is a
+collision at its first step; a close-quarters start with the hulls apart is allowed."""
+
+
+HULL_BEAM_M = 18.0
+"""Beam of every hull in a scenario, m: the paper hull's (``paper_hull().beam_m``, checked by a
+test)."""
+
+
+def hull_gap_m(pa, psi_a: float, pb, psi_b: float) -> float:
+    """Least distance between two hull footprints (``HULL_LENGTH_M`` by ``HULL_BEAM_M``
+    rectangles centred at (north, east) ``pa`` / ``pb``, headed ``psi_a`` / ``psi_b``), m;
+    0 where they overlap."""
+
+    def corners(p, psi):
+        c, s = math.cos(psi), math.sin(psi)
+        hl, hb = 0.5 * HULL_LENGTH_M, 0.5 * HULL_BEAM_M
+        return [
+            (p[0] + c * x - s * y, p[1] + s * x + c * y)
+            for x, y in ((hl, hb), (hl, -hb), (-hl, -hb), (-hl, hb))
+        ]
+
+    ca, cb = corners(pa, psi_a), corners(pb, psi_b)
+    # Separating axes: an overlap has none; apart, the gap is the least point-segment distance.
+    for box, other in ((ca, cb), (cb, ca)):
+        for k in range(2):
+            (x0, y0), (x1, y1) = box[k], box[k + 1]
+            ax = (x1 - x0, y1 - y0)
+            lo_b, hi_b = sorted(ax[0] * q[0] + ax[1] * q[1] for q in box[:4:2])
+            proj = [ax[0] * q[0] + ax[1] * q[1] for q in other]
+            if max(proj) < lo_b or min(proj) > hi_b:
+                break
+        else:
+            continue
+        break
+    else:
+        return 0.0
+
+    def seg_dist(q, u, v):
+        dx, dy = v[0] - u[0], v[1] - u[1]
+        t = ((q[0] - u[0]) * dx + (q[1] - u[1]) * dy) / (dx * dx + dy * dy)
+        t = min(1.0, max(0.0, t))
+        return math.hypot(q[0] - u[0] - t * dx, q[1] - u[1] - t * dy)
+
+    return min(
+        seg_dist(q, box[k], box[(k + 1) % 4])
+        for box, other in ((ca, cb), (cb, ca))
+        for q in other
+        for k in range(4)
+    )
 
 
 class ScenarioError(InputError):
@@ -462,18 +511,22 @@ def _check_placements(
                 f"{d:.0f} m from the start; allowed at least {MIN_START_GOAL_M:.0f} m "
                 "(the goal radius, 0.1 nm)",
             )
-    ships = [("own ship", start)]
-    ships += [(f"target {t.name!r}", (t.initial.north, t.initial.east)) for t in targets]
-    for i, (a, pa) in enumerate(ships):
-        for b, pb in ships[i + 1 :]:
-            d = math.dist(pa, pb)
-            if d < MIN_START_SEPARATION_M:
-                key = "targets" if a == "own ship" else f"targets[{i - 1}]"
+    ships = [("own ship", start, own.initial.heading)]
+    ships += [
+        (f"target {t.name!r}", (t.initial.north, t.initial.east), t.initial.heading)
+        for t in targets
+    ]
+    for i, (a, pa, psi_a) in enumerate(ships):
+        for j, (b, pb, psi_b) in enumerate(ships[i + 1 :], start=i + 1):
+            gap = hull_gap_m(pa, psi_a, pb, psi_b)
+            if gap < START_CLEARANCE_M:
                 raise top.err(
-                    key,
-                    f"{b} starts {d:.0f} m from {a}; allowed at least "
-                    f"{MIN_START_SEPARATION_M:.0f} m (two hull lengths: closer, the hulls "
-                    "touch before the first decision)",
+                    f"targets[{j - 1}]",
+                    f"{b} starts {math.dist(pa, pb):.0f} m from {a} (centre to centre), its "
+                    f"hull {max(gap, 0.0):.0f} m from the other's; allowed at least "
+                    f"{START_CLEARANCE_M:.0f} m between the hulls ({HULL_LENGTH_M:.0f} m by "
+                    f"{HULL_BEAM_M:.0f} m at the start headings): closer, they collide at the "
+                    "first step",
                 )
     for i, t in enumerate(targets):
         where = _Table({}, f"targets[{i}]", top.file)
