@@ -12,6 +12,7 @@ import pytest
 
 import smasv_mj
 from smasv_mj.agents.checkpoint import CheckpointError, load_policy_file, save_checked
+from smasv_mj.agents.open_water import OPEN_WATER_KEY
 from smasv_mj.agents.policy import PRETRAINED_PATH, load_policy
 from smasv_mj.agents.rule_17_manoeuvre import (
     MANOEUVRE_KEY,
@@ -152,10 +153,12 @@ def test_the_layer_reads_one_observation_at_a_time(layer):
         Rule17Manoeuvre(("target", "velocity"), (3, 3))
 
 
-def _gated_only(tmp_path):
-    """The shipped policy with its gate and without its Rule 17 layer (it ships with both)."""
-    out = tmp_path / "gated_only.pt"
-    save_checked({**load_policy_file(PRETRAINED_PATH), MANOEUVRE_KEY: False}, out)
+def _gated_only(tmp_path, autopilot: bool = True):
+    """The shipped policy with its gate and without its Rule 17 layer (it ships with both);
+    ``autopilot=False``: without its open-water autopilot too (the other stateful piece)."""
+    out = tmp_path / f"gated_only_{autopilot}.pt"
+    meta = {**load_policy_file(PRETRAINED_PATH), MANOEUVRE_KEY: False}
+    save_checked(meta if autopilot else {**meta, OPEN_WATER_KEY: False}, out)
     return out
 
 
@@ -180,8 +183,8 @@ def test_the_command_writes_the_layer_and_load_policy_applies_it_per_ship(tmp_pa
     assert other.manoeuvre.phase is None
     policy.reset()
     assert policy.manoeuvre.phase is None
-    # Without the layer the policy is stateless and fresh() is itself.
-    plain = load_policy(_gated_only(tmp_path))
+    # Without the layer (and the autopilot) the policy is stateless and fresh() is itself.
+    plain = load_policy(_gated_only(tmp_path, autopilot=False))
     assert plain.manoeuvre is None and plain.fresh() is plain
 
 
