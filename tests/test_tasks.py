@@ -410,3 +410,25 @@ def test_task_options_of_the_wrong_type_are_refused_naming_the_field(option, mes
     with pytest.raises(ValueError) as info:
         TaskConfig(**option)
     assert message in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("task_name", ["env_train", "chesapeake"])
+def test_a_random_route_episode_reports_its_own_route_length(task_name):
+    """With ``random_routes`` every reset draws a new start, goal and A* route; the world's
+    ``route_length_m`` is that route's, not the first episode's (or the chart default's)."""
+    env = smasv_mj.load(task_name, seed=4, random_routes=True)  # env_train's own default too
+    lengths = []
+    for _ in range(3):
+        env.reset()
+        world = env.task.world
+        w = np.asarray(world.own.waypoints, dtype=float)
+        assert world.route_length_m == pytest.approx(
+            np.sum(np.linalg.norm(np.diff(w, axis=0), axis=1))
+        )
+        lengths.append(world.route_length_m)
+    assert len(set(lengths)) == 3
+
+
+def test_route_options_on_a_scenario_task_are_refused_not_ignored():
+    with pytest.raises(ValueError, match="scenario file: its routes are the file's"):
+        smasv_mj.load("head_on_000", random_routes=True)

@@ -95,7 +95,7 @@ def register(name: str, world, defaults: dict | None = None, tags: tuple[str, ..
 
 def _training_sea(name: str, random_routes: bool):
     def build(config, **kw):
-        world = chart_world("env_train", config, random_routes=random_routes, **kw)
+        world = chart_world("env_train", config, **{"random_routes": random_routes, **kw})
         world.name = name
         return world
 
@@ -107,7 +107,15 @@ def _chart(name: str):
 
 
 def _scenario(name: str):
-    return lambda config, **kw: scenario_world(name, config)
+    def build(config, **kw):
+        if kw:
+            raise ValueError(
+                f"task {name!r} is a scenario file: its routes are the file's; "
+                f"{sorted(kw)} apply to chart tasks only"
+            )
+        return scenario_world(name, config)
+
+    return build
 
 
 _UNKNOWN = {"unknown_obstacles": _UNKNOWN_DEFAULT}
@@ -194,7 +202,7 @@ def load(
         merged["reward"] = RewardWeights(**merged["reward"])
     config = TaskConfig(**merged)
     if entry is None:  # a scenario file path
-        world = scenario_world(task_name, config)
+        world = _scenario(task_name)(config, **world_kwargs)
     else:
         world = entry.world(config, **world_kwargs)
 

@@ -76,3 +76,5 @@ class World:
             self.own.start_xy = fresh.start_xy
             self.own.heading = fresh.heading
             self.own.waypoints = fresh.waypoints
+            legs = np.diff(np.asarray(fresh.waypoints, dtype=float), axis=0)
+            self.route_length_m = float(np.sum(np.linalg.norm(legs, axis=1)))
