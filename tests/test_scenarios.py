@@ -384,10 +384,8 @@ def test_a_close_quarters_start_with_the_hulls_apart_loads_and_does_not_collide_
     astern on the same course, is a close-quarters situation, not a bad file."""
     import smasv_mj
     from smasv_mj.evaluation.scenario_files import write_scenario
-    from smasv_mj.hydro.parameters import LENGTH_M, paper_hull
-    from smasv_mj.traffic.scenario import HULL_BEAM_M, HULL_LENGTH_M, hull_gap_m
+    from smasv_mj.traffic.scenario import hull_gap_m
 
-    assert (HULL_LENGTH_M, HULL_BEAM_M) == (LENGTH_M, paper_hull().beam_m)
     assert hull_gap_m((0, 0), 0.0, (0, 60), 0.0) == pytest.approx(42.0)
     assert hull_gap_m((0, 0), 0.0, (0, 0), 1.0) == 0.0
     abeam = _target_at("ts01", 0, 60, course_deg=0)

@@ -190,15 +190,9 @@ def open_water_for(meta: dict, where: str = "policy file") -> OpenWaterAutopilot
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m smasv_mj.agents.open_water IN OUT [--task T]``: a copy of policy file IN
     whose open-water states the track-keeping autopilot steers."""
-    from smasv_mj.agents.checkpoint import (
-        DIGEST_KEY,
-        CheckpointError,
-        load_policy_file,
-        output_problem,
-        save_checked,
-    )
+    from smasv_mj.agents.checkpoint import DIGEST_KEY, CheckpointError, save_checked
     from smasv_mj.agents.envs import make_env, observation_keys
-    from smasv_mj.agents.policy import resolve_policy_path
+    from smasv_mj.agents.policy import read_for_copy
     from smasv_mj.agents.stand_on_gate import SIZES_KEY
 
     ap = argparse.ArgumentParser(
@@ -214,14 +208,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     try:
-        src = resolve_policy_path(args.source)
-        meta = load_policy_file(src)
-    except (CheckpointError, FileNotFoundError) as exc:
+        ((src, meta),) = read_for_copy([args.source], args.out)
+    except CheckpointError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    problem = output_problem(args.out, [src])
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
         return 2
     out = {k: v for k, v in meta.items() if k != DIGEST_KEY}
     if not out.get(SIZES_KEY):  # the sizes of the file's entries, from its task's layout

@@ -258,6 +258,26 @@ def resolve_policy_path(source: str | Path) -> Path:
     return path
 
 
+def read_for_copy(sources, out: str | Path) -> list[tuple[Path, dict]]:
+    """``(path, content)`` of each policy file ``sources`` names (:func:`resolve_policy_path`),
+    read and checked, for a command that writes a copy at ``out``; ``out`` checked too
+    (:func:`~smasv_mj.agents.checkpoint.output_problem`: not a folder, not one of the sources).
+
+    Raises:
+        CheckpointError: a source missing or damaged, or ``out`` unusable; the message names it.
+    """
+    from smasv_mj.agents.checkpoint import output_problem
+
+    read = []
+    for source in sources:
+        path = resolve_policy_path(source)
+        read.append((path, load_policy_file(path)))
+    problem = output_problem(out, [path for path, _ in read])
+    if problem:
+        raise CheckpointError(problem)
+    return read
+
+
 def load_policy(source: str | Path = "pretrained") -> Policy:
     """The deterministic policy of ``source``: ``"pretrained"`` (the shipped SAC policy for
     ``env_train``), a policy file, a checkpoint file, or a run folder (its newer of

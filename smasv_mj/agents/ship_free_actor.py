@@ -185,14 +185,8 @@ def ship_free_for(meta: dict, where: str = "policy file") -> ShipFreeActor | Non
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m smasv_mj.agents.ship_free_actor IN STATIC OUT``: a copy of policy file IN
     whose ship-free states STATIC's actor steers."""
-    from smasv_mj.agents.checkpoint import (
-        DIGEST_KEY,
-        CheckpointError,
-        load_policy_file,
-        output_problem,
-        save_checked,
-    )
-    from smasv_mj.agents.policy import resolve_policy_path
+    from smasv_mj.agents.checkpoint import DIGEST_KEY, CheckpointError, save_checked
+    from smasv_mj.agents.policy import read_for_copy
 
     ap = argparse.ArgumentParser(
         prog="python -m smasv_mj.agents.ship_free_actor", description=main.__doc__
@@ -211,16 +205,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     try:
-        src = resolve_policy_path(args.source)
-        meta = load_policy_file(src)
-        static_path = resolve_policy_path(args.static)
-        static = load_policy_file(static_path)
-    except (CheckpointError, FileNotFoundError) as exc:
+        (src, meta), (static_path, static) = read_for_copy([args.source, args.static], args.out)
+    except CheckpointError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    problem = output_problem(args.out, [src, static_path])
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
         return 2
     nested = [k for k in _NESTED_KEYS if static.get(k)]
     if nested:

@@ -179,13 +179,9 @@ def gate_for(meta: dict, where: str = "policy file") -> StandOnGate | None:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m smasv_mj.agents.stand_on_gate IN OUT [--task T] [--rule-17-manoeuvre]``: a
     gated copy of IN (with the Rule 17(a)(ii) manoeuvre layer too)."""
-    from smasv_mj.agents.checkpoint import (
-        CheckpointError,
-        load_policy_file,
-        output_problem,
-        save_checked,
-    )
+    from smasv_mj.agents.checkpoint import CheckpointError, save_checked
     from smasv_mj.agents.envs import make_env, observation_keys
+    from smasv_mj.agents.policy import read_for_copy
     from smasv_mj.agents.rule_17_manoeuvre import (
         GIVE_WAY_PLAN_KEY,
         MANOEUVRE_KEY,
@@ -195,7 +191,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m smasv_mj.agents.stand_on_gate", description=main.__doc__
     )
-    ap.add_argument("source", type=Path, help="a policy file (policy.pt, a snapshot)")
+    ap.add_argument("source", help="a policy file (policy.pt, a snapshot, a run folder or a name)")
     ap.add_argument("out", type=Path, help="where to write the gated copy")
     ap.add_argument(
         "--task",
@@ -226,13 +222,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.give_way_plan and not args.rule_17_manoeuvre:
         ap.error("--give-way-plan needs --rule-17-manoeuvre")
     try:
-        meta = load_policy_file(args.source)
-    except (CheckpointError, FileNotFoundError) as exc:
+        ((_, meta),) = read_for_copy([args.source], args.out)
+    except CheckpointError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    problem = output_problem(args.out, [args.source])
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
         return 2
     lacking = [k for k in REQUIRED_KEYS if k not in (meta.get("obs_keys") or REQUIRED_KEYS)]
     if lacking:

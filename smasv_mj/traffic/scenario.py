@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from smasv_mj.colregs import SAFE_DISTANCE_M, Encounter, ShipState, cpa, relative_bearing
+from smasv_mj.hydro.parameters import paper_hull
 from smasv_mj.inputs import InputError, read_toml
 from smasv_mj.resources import data_dir
 from smasv_mj.traffic import placement
@@ -82,9 +83,8 @@ hull's length by its beam, at the start heading) overlap or nearly touch, the ep
 collision at its first step; a close-quarters start with the hulls apart is allowed."""
 
 
-HULL_BEAM_M = 18.0
-"""Beam of every hull in a scenario, m: the paper hull's (``paper_hull().beam_m``, checked by a
-test)."""
+HULL_BEAM_M = paper_hull().beam_m
+"""Beam of every hull in a scenario, m: the paper hull's."""
 
 
 def hull_gap_m(pa, psi_a: float, pb, psi_b: float) -> float:
